@@ -1,0 +1,36 @@
+# The two front-door commands (see README):
+#   make repro   set up the environment and run the whole pipeline (dvc repro)
+#   make test    set up the same environment and run the test suite
+# Both create or reuse $(VENV): torch 2.13.0 (CPU build) first, then taec[dev].
+
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.taec-installed
+
+.PHONY: setup repro test bench lint clean-venv
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	# Pin torch first: an unpinned torch would pull a multi-GB CUDA build.
+	$(BIN)/python -m pip install --quiet torch==2.13.0
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	@touch $(STAMP)
+
+repro: setup
+	$(BIN)/python -m taec.params params.yaml
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/dvc repro
+
+test: setup
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python -m pytest
+
+bench: setup
+	$(BIN)/python benchmarks/lattice.py
+
+lint: setup
+	$(BIN)/ruff check taec stages tests benchmarks
+
+clean-venv:
+	rm -rf $(VENV)

@@ -1,0 +1,41 @@
+# taec parameters: the paper protocol. Every stage validates this file at start.
+# Units: metres, seconds, radians, m/s, unless a key ends in _deg.
+seed: 0
+
+# highway-env's kinematic bicycle (Vehicle.step) and its ContinuousAction limits.
+vehicle:
+  length_m: 5.0          # wheelbase l_f + l_r = Vehicle.LENGTH [m]
+  cg_to_rear_m: 2.5      # l_r = LENGTH / 2 [m]
+  speed_min_mps: 0.0     # speed_range[0]: no reversing [m/s]
+  speed_max_mps: 15.0    # speed_range[1] [m/s]
+  accel_max_mps2: 5.0    # acceleration_range (-5, 5) [m/s^2]
+  steer_max_rad: 0.7853981633974483  # steering_range ±pi/4 [rad]
+  lat_accel_max_mps2: 6.0  # v^2 kappa limit for skills; the kinematic model has none [m/s^2]
+  dt_s: 0.1              # simulation = policy = 10 Hz [s]
+
+# End nodes in the ego frame, joined to the origin by cubic curvature spirals.
+lattice:
+  longitudinal_m: {min: 4.0, max: 64.0, count: 16}    # 4 m steps
+  lateral_m: {min: -16.0, max: 16.0, count: 17}       # 2 m: half a lane; ±2 lanes = ±8 m
+  heading_deg: {min: -90.0, max: 90.0, count: 13}     # 15 deg steps
+  newton_max_iter: 40
+  newton_tol_m: 1.0e-6
+  max_length_ratio: 2.0  # drop spirals longer than 2x their chord (loops)
+
+# Cubic speed profiles: v(0)=v0, v'(0)=a0, v(T_h)=v_end, v'(T_h)=0.
+speed_profile:
+  horizon_s: 4.0                                   # T_h [s] = 40 steps
+  v0_mps: {min: 0.0, max: 15.0, count: 7}          # 2.5 m/s steps
+  a0_mps2: {min: -2.0, max: 2.0, count: 3}
+  v_end_mps: {min: 0.0, max: 15.0, count: 7}
+  min_path_fraction: 0.5  # a trajectory drives at least half of its path
+
+# Slicing (window T, stride max(1, T/2)) and the 5-D lookup-table filter.
+library:
+  horizons: [1, 10, 20]  # skill horizons T [steps]; the main model uses 10
+  bins:                  # cell sizes for a 1-s skill; x, y, heading, arc scale with T*dt
+    x_m: 0.5
+    y_m: 0.2
+    heading_deg: 2.0
+    v_mps: 0.5
+    arc_m: 0.5

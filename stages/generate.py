@@ -1,0 +1,49 @@
+"""DVC stage ``generate``: lattice paths x speed profiles -> ``data/raw/``.
+
+Writes ``trajectories.parquet`` (long format: traj_id, step, t, x, y, heading, course,
+v, s, path_id), ``end_nodes.parquet`` (every end node and its solver status) and
+``summary.json`` (counts per reason kept or dropped, solver iterations, seconds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from taec.compose import generate_raw, raw_to_frame
+from taec.io import staged_dir, write_json, write_parquet
+from taec.params import load_params_or_exit
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the stage; returns the exit code (2 for invalid params)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--out", default="data/raw", type=Path)
+    args = ap.parse_args(argv)
+    params = load_params_or_exit(args.params)
+
+    t0 = time.perf_counter()
+    raw = generate_raw(params)
+    with staged_dir(args.out) as tmp:
+        t_w = time.perf_counter()
+        write_parquet(raw_to_frame(raw), tmp / "trajectories.parquet")
+        assert raw.end_nodes is not None
+        write_parquet(raw.end_nodes, tmp / "end_nodes.parquet")
+        summary = dict(raw.summary)
+        summary["seconds"] = dict(summary["seconds"])
+        summary["seconds"]["write"] = round(time.perf_counter() - t_w, 3)
+        summary["seconds"]["total"] = round(time.perf_counter() - t0, 3)
+        write_json(summary, tmp / "summary.json")
+    s = raw.summary
+    print(
+        f"generate: {s['trajectories']} trajectories from {s['end_nodes']['kept']} paths x "
+        f"{s['profiles']['kept']} profiles; {s['end_nodes']['not_converged']} end nodes did "
+        f"not converge; {summary['seconds']['total']:.1f} s -> {args.out}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

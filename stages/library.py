@@ -1,0 +1,83 @@
+"""DVC stage ``library@T``: slice, ego-frame and 5-D filter raw trajectories -> skills.
+
+Writes ``data/library/T{T}/``: ``skills.parquet`` (skill_id, step, t, x, y, heading, v,
+s, source_traj, source_step), ``metrics.json``, ``endpoints.csv`` (a dvc plot) and the
+Fig. 3 PNGs (``fig3a_paths.png``, ``fig3b_speed.png``, ``fig3c_occupancy.png``).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from taec import plots
+from taec.compose import raw_from_frame
+from taec.io import staged_dir, write_csv, write_json, write_parquet
+from taec.library import build_library, skills_to_frame
+from taec.params import load_params_or_exit
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the stage for one horizon; returns the exit code (2 for invalid params)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--horizon", type=int, required=True, help="skill horizon T [steps]")
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--raw", default="data/raw/trajectories.parquet", type=Path)
+    ap.add_argument("--out", default=None, type=Path, help="default: data/library/T{T}")
+    args = ap.parse_args(argv)
+    params = load_params_or_exit(args.params)
+    if args.horizon not in params.library.horizons:
+        print(
+            f"error: --horizon {args.horizon} is not in library.horizons {params.library.horizons}"
+        )
+        return 2
+    out = args.out or Path(f"data/library/T{args.horizon}")
+    horizon = args.horizon
+    v_max = params.vehicle.speed_max_mps
+
+    bar = tqdm(total=5, desc=f"library T={horizon}", unit="step")
+    raw = raw_from_frame(pd.read_parquet(args.raw))
+    bar.update()
+    windows, kept, metrics = build_library(raw, horizon, params.library.bins)
+    bar.update()
+    with staged_dir(out) as tmp:
+        write_parquet(skills_to_frame(kept), tmp / "skills.parquet")
+        write_json(metrics, tmp / "metrics.json")
+        shown = plots.subsample(kept.n, 5000)  # keeps `dvc plots show` light
+        write_csv(
+            pd.DataFrame(
+                {"x_m": kept.x[shown, -1], "y_m": kept.y[shown, -1], "v_mps": kept.v[shown, -1]}
+            ),
+            tmp / "endpoints.csv",
+        )
+        bar.update()
+        plots.plot_path_fan(
+            (raw.x, raw.y, raw.v[:, 0]), (kept.x, kept.y, kept.v[:, 0]), v_max, horizon,
+            tmp / "fig3a_paths.png",
+        )  # fmt: skip
+        plots.plot_speed_fan(
+            (raw.t, raw.v), (np.arange(horizon + 1) * kept.dt_s, kept.v), v_max, horizon,
+            tmp / "fig3b_speed.png",
+        )  # fmt: skip
+        bar.update()
+        cell = metrics["cell"]
+        plots.plot_endpoint_occupancy(
+            np.stack([windows.x[:, -1], windows.y[:, -1]], axis=1),
+            np.stack([kept.x[:, -1], kept.y[:, -1]], axis=1),
+            (cell["x"], cell["y"]), horizon, tmp / "fig3c_occupancy.png",
+        )  # fmt: skip
+        bar.update()
+    bar.close()
+    print(
+        f"library T={horizon}: {metrics['sliced']} windows -> {metrics['kept']} skills "
+        f"({metrics['occupancy']['keys']} keys) -> {out}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

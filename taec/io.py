@@ -1,0 +1,86 @@
+"""Atomic output: nothing is ever left half-written under a final name.
+
+Files are written to a temporary sibling and renamed into place (``os.replace`` is
+atomic on POSIX). A stage that produces a whole directory builds it in a temporary
+sibling directory and swaps it in only when everything inside is complete.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+__all__ = ["atomic_path", "write_json", "write_parquet", "write_csv", "staged_dir"]
+
+
+def _umask() -> int:
+    """The process umask (read by setting and restoring it)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def atomic_path(final: str | Path) -> Iterator[Path]:
+    """Yield a temporary path next to ``final``; rename it onto ``final`` on success."""
+    final = Path(final)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.chmod(tmp_path, 0o666 & ~_umask())
+        os.replace(tmp_path, final)
+    finally:
+        tmp_path.unlink(missing_ok=True)
+
+
+def write_json(obj: Any, final: str | Path) -> None:
+    """Write ``obj`` as indented, key-sorted JSON, atomically."""
+    with atomic_path(final) as tmp:
+        tmp.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
+
+
+def write_parquet(df: pd.DataFrame, final: str | Path) -> None:
+    """Write ``df`` as zstd parquet without the index, atomically (same bytes each time)."""
+    with atomic_path(final) as tmp:
+        df.to_parquet(tmp, index=False, compression="zstd")
+
+
+def write_csv(df: pd.DataFrame, final: str | Path) -> None:
+    """Write ``df`` as CSV without the index, atomically."""
+    with atomic_path(final) as tmp:
+        df.to_csv(tmp, index=False)
+
+
+@contextlib.contextmanager
+def staged_dir(final: str | Path) -> Iterator[Path]:
+    """Yield an empty temporary directory; on success it replaces ``final`` whole.
+
+    On any exception the temporary directory is removed and ``final`` is untouched. The
+    swap is two renames (old away, new in), so ``final`` is briefly absent but never
+    partial.
+    """
+    final = Path(final)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent))
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    os.chmod(tmp, 0o777 & ~_umask())
+    old = final.with_name(f".{final.name}.old-{os.getpid()}")
+    if final.exists():
+        os.replace(final, old)
+    os.replace(tmp, final)
+    shutil.rmtree(old, ignore_errors=True)

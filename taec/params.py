@@ -1,0 +1,368 @@
+"""The one validated parameter object, loaded from ``params.yaml``.
+
+Every stage calls :func:`load_params_or_exit` first. Any unknown key, wrong type or
+impossible value stops the stage with exit code 2 and a single line that names the key
+and what is accepted, before any output is touched.
+
+Units are SI throughout (metres, seconds, radians, m/s) unless a key says otherwise
+(``*_deg`` keys are in degrees because people write lattices in degrees).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Self
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+__all__ = [
+    "GridRange",
+    "VehicleParams",
+    "LatticeParams",
+    "SpeedProfileParams",
+    "LibraryBins",
+    "LibraryParams",
+    "Params",
+    "ParamsError",
+    "load_params",
+    "load_params_or_exit",
+]
+
+
+class ParamsError(ValueError):
+    """A params.yaml problem, reduced to one human-readable line.
+
+    Inside validators, ``key`` names the offending key relative to the model that raises.
+    """
+
+    def __init__(self, message: str, key: str | None = None) -> None:
+        super().__init__(message)
+        self.key = key
+
+
+class _Strict(BaseModel):
+    """Base model: unknown keys are errors, values are not coerced across types."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+class GridRange(_Strict):
+    """An evenly spaced grid ``numpy.linspace(min, max, count)``."""
+
+    min: float
+    max: float
+    count: int = Field(ge=1)
+
+    @field_validator("min", "max", mode="before")
+    @classmethod
+    def _int_is_float(cls, v: Any) -> Any:
+        # YAML writes 5 for 5.0; accept ints for float fields, nothing else.
+        return float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Self:
+        if self.min > self.max:
+            raise ValueError(f"min ({self.min}) must be <= max ({self.max})")
+        if self.count == 1 and self.min != self.max:
+            raise ValueError("with count 1, min must equal max")
+        return self
+
+    def values(self) -> np.ndarray:
+        """Return the grid values, shape ``(count,)``, float64."""
+        return np.linspace(self.min, self.max, self.count)
+
+
+class _FloatsAccepted(_Strict):
+    """Accept YAML ints where a float is expected (``5`` for ``5.0``)."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _ints_to_floats(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        out = dict(data)
+        for name, field in cls.model_fields.items():
+            if field.annotation is float and isinstance(out.get(name), int):
+                if not isinstance(out[name], bool):
+                    out[name] = float(out[name])
+        return out
+
+
+class VehicleParams(_FloatsAccepted):
+    """highway-env's kinematic bicycle (``Vehicle.step``), REFERENCE §3."""
+
+    length_m: float = Field(5.0, gt=0)
+    """Wheelbase l_f + l_r [m]; highway-env's ``Vehicle.LENGTH``."""
+    cg_to_rear_m: float = Field(2.5, gt=0)
+    """l_r, centre of gravity to rear axle [m]; highway-env uses LENGTH / 2."""
+    speed_min_mps: float = Field(0.0, ge=0)
+    """Lowest speed [m/s]; highway-env ``speed_range[0]``."""
+    speed_max_mps: float = Field(15.0, gt=0)
+    """Top speed [m/s]; highway-env ``speed_range[1]``."""
+    accel_max_mps2: float = Field(5.0, gt=0)
+    """|acceleration| limit [m/s^2]; highway-env ``acceleration_range`` is (-5, 5)."""
+    steer_max_rad: float = Field(math.pi / 4, gt=0, lt=math.pi / 2)
+    """|front-wheel steering| limit [rad]; highway-env ``steering_range`` is ±pi/4."""
+    lat_accel_max_mps2: float = Field(6.0, gt=0)
+    """|v^2 kappa| limit for library skills [m/s^2]. highway-env's kinematic model has no
+    tyre limit; without one the library would hold 4 g turns at top speed."""
+    dt_s: float = Field(0.1, gt=0)
+    """Simulation and policy step [s] (10 Hz)."""
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Self:
+        if self.cg_to_rear_m >= self.length_m:
+            raise ParamsError("must be < length_m", key="cg_to_rear_m")
+        if self.speed_min_mps >= self.speed_max_mps:
+            raise ParamsError("must be < speed_max_mps", key="speed_min_mps")
+        return self
+
+    @property
+    def max_slip_rad(self) -> float:
+        """Largest slip angle beta = atan(l_r / L * tan(delta_max)) [rad]."""
+        return math.atan(self.cg_to_rear_m / self.length_m * math.tan(self.steer_max_rad))
+
+    @property
+    def max_curvature_per_m(self) -> float:
+        """Steady-state curvature at full lock, sin(beta_max) / l_r [1/m].
+
+        This is the CG-referenced bicycle that highway-env integrates; the rear-axle
+        formula tan(delta_max) / L would overstate it (0.2 vs 0.179 1/m at the defaults).
+        """
+        return math.sin(self.max_slip_rad) / self.cg_to_rear_m
+
+
+class LatticeParams(_FloatsAccepted):
+    """End nodes of the state lattice in the ego frame, and the spiral solver."""
+
+    longitudinal_m: GridRange
+    """Forward distance x of the end node [m]; min must be > 0."""
+    lateral_m: GridRange
+    """Lateral offset y of the end node [m], left positive."""
+    heading_deg: GridRange
+    """End heading [deg], left positive; within ±150."""
+    newton_max_iter: int = Field(40, ge=1, le=1000)
+    """Newton iterations before a node counts as not converged."""
+    newton_tol_m: float = Field(1e-6, gt=0, le=0.01)
+    """End-position residual that counts as converged [m]."""
+    max_length_ratio: float = Field(2.0, gt=1.0)
+    """Drop solutions longer than this many times the chord (loops)."""
+
+    @model_validator(mode="after")
+    def _ranges(self) -> Self:
+        if self.longitudinal_m.min <= 0:
+            raise ParamsError("must be > 0 (end nodes lie ahead)", key="longitudinal_m.min")
+        if max(abs(self.heading_deg.min), abs(self.heading_deg.max)) > 150:
+            raise ParamsError("must lie within [-150, 150]", key="heading_deg")
+        return self
+
+
+class SpeedProfileParams(_FloatsAccepted):
+    """Cubic speed profiles v(t) and how they pair with paths."""
+
+    horizon_s: float = Field(4.0, gt=0)
+    """Raw trajectory horizon T_h [s]."""
+    v0_mps: GridRange
+    """Initial speeds [m/s]."""
+    a0_mps2: GridRange
+    """Initial accelerations [m/s^2]."""
+    v_end_mps: GridRange
+    """Final speeds [m/s], reached at T_h with zero acceleration."""
+    min_path_fraction: float = Field(0.5, ge=0.0, le=1.0)
+    """A trajectory must traverse at least this fraction of its path's length."""
+
+
+class LibraryBins(_FloatsAccepted):
+    """Cell sizes of the 5-D lookup table, for a 1-s skill.
+
+    The x, y, heading and arc-length cells scale linearly with the skill duration
+    T * dt; the speed cell does not.
+    """
+
+    x_m: float = Field(gt=0)
+    y_m: float = Field(gt=0)
+    heading_deg: float = Field(gt=0)
+    v_mps: float = Field(gt=0)
+    arc_m: float = Field(gt=0)
+
+
+class LibraryParams(_Strict):
+    """Slicing and 5-D filtering of the raw trajectories into skills."""
+
+    horizons: list[int] = Field(min_length=1)
+    """Skill horizons T [steps]; each must be 1 or even (stride T/2)."""
+    bins: LibraryBins
+
+    @field_validator("horizons")
+    @classmethod
+    def _horizons(cls, hs: list[int]) -> list[int]:
+        for i, h in enumerate(hs):
+            if h < 1 or (h != 1 and h % 2):
+                raise ParamsError(
+                    f"got {h}; accepted: positive integers that are 1 or even, so that the"
+                    " stride T/2 is whole",
+                    key=f"[{i}]",
+                )
+        if len(set(hs)) != len(hs):
+            raise ParamsError("must not repeat a horizon")
+        return hs
+
+
+class Params(_Strict):
+    """Everything in params.yaml."""
+
+    seed: int = Field(0, ge=0)
+    """Master seed for every random choice in the pipeline."""
+    vehicle: VehicleParams = Field(default_factory=VehicleParams)
+    lattice: LatticeParams
+    speed_profile: SpeedProfileParams
+    library: LibraryParams
+
+    @model_validator(mode="after")
+    def _cross(self) -> Self:
+        steps = self.speed_profile.horizon_s / self.vehicle.dt_s
+        if abs(steps - round(steps)) > 1e-9:
+            raise ParamsError(
+                "must be a whole number of vehicle.dt_s steps", key="speed_profile.horizon_s"
+            )
+        for name in ("v0_mps", "v_end_mps"):
+            g: GridRange = getattr(self.speed_profile, name)
+            if g.min < self.vehicle.speed_min_mps or g.max > self.vehicle.speed_max_mps:
+                raise ParamsError(
+                    "must lie within [vehicle.speed_min_mps, vehicle.speed_max_mps]"
+                    f" = [{self.vehicle.speed_min_mps}, {self.vehicle.speed_max_mps}]",
+                    key=f"speed_profile.{name}",
+                )
+        a = self.speed_profile.a0_mps2
+        if max(abs(a.min), abs(a.max)) > self.vehicle.accel_max_mps2:
+            raise ParamsError(
+                f"must lie within ±vehicle.accel_max_mps2 = ±{self.vehicle.accel_max_mps2}",
+                key="speed_profile.a0_mps2",
+            )
+        n_steps = round(steps)
+        for h in self.library.horizons:
+            if h > n_steps:
+                raise ParamsError(
+                    f"{h} exceeds the raw trajectory's {n_steps} steps"
+                    " (speed_profile.horizon_s / vehicle.dt_s)",
+                    key="library.horizons",
+                )
+        return self
+
+    @property
+    def raw_steps(self) -> int:
+        """Number of steps in a raw trajectory, T_h / dt (states are 0..raw_steps)."""
+        return round(self.speed_profile.horizon_s / self.vehicle.dt_s)
+
+
+_TYPE_WORDS = {
+    "int_type": "an integer",
+    "int_parsing": "an integer",
+    "float_type": "a number",
+    "float_parsing": "a number",
+    "list_type": "a list",
+    "dict_type": "a mapping",
+    "model_type": "a mapping",
+    "bool_type": "true or false",
+    "string_type": "a string",
+}
+
+
+def _key(loc: tuple[Any, ...]) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out or "<top level>"
+
+
+def _model_at(loc: tuple[Any, ...]) -> type[BaseModel] | None:
+    """The pydantic model class that owns the mapping at ``loc`` (for accepted keys)."""
+    model: Any = Params
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        field = model.model_fields.get(part)
+        if field is None:
+            return None
+        ann = field.annotation
+        model = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+        if model is None:
+            return None
+    return model if isinstance(model, type) and issubclass(model, BaseModel) else None
+
+
+def _one_line(err: Mapping[str, Any], source: str) -> str:
+    loc = tuple(err["loc"])
+    typ = err["type"]
+    if typ == "extra_forbidden":
+        parent = _model_at(loc[:-1])
+        accepted = ", ".join(parent.model_fields) if parent else "?"
+        return f"{source}: unknown key '{_key(loc)}'; accepted keys here: {accepted}"
+    if typ == "missing":
+        return f"{source}: missing key '{_key(loc)}'"
+    if typ in _TYPE_WORDS:
+        return f"{source}: key '{_key(loc)}' must be {_TYPE_WORDS[typ]}, got {err.get('input')!r}"
+    msg = str(err.get("msg", "invalid")).removeprefix("Value error, ")
+    ctx = err.get("ctx") or {}
+    if typ in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        return f"{source}: key '{_key(loc)}' = {err.get('input')!r}: {msg}"
+    pe = ctx.get("error")
+    if isinstance(pe, ParamsError):
+        key = _key(loc)
+        if pe.key:
+            key = key + pe.key if pe.key.startswith("[") else _key(loc + tuple(pe.key.split(".")))
+        return f"{source}: key '{key}': {pe}"
+    return f"{source}: key '{_key(loc)}': {msg}"
+
+
+def load_params(path: str | Path = "params.yaml") -> Params:
+    """Parse and validate ``path``; raise :class:`ParamsError` with one line on any problem."""
+    path = Path(path)
+    source = path.name
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except FileNotFoundError as e:
+        raise ParamsError(f"{path}: no such file") from e
+    except yaml.YAMLError as e:
+        first = str(e).splitlines()[0] if str(e) else "invalid YAML"
+        raise ParamsError(f"{source}: not valid YAML ({first})") from e
+    if not isinstance(raw, dict):
+        raise ParamsError(f"{source}: the top level must be a mapping of sections")
+    try:
+        return Params.model_validate(raw)
+    except ValidationError as e:
+        errs = e.errors()
+        line = _one_line(errs[0], source)
+        if len(errs) > 1:
+            line += f" (and {len(errs) - 1} more problem{'s' if len(errs) > 2 else ''})"
+        raise ParamsError(line) from None
+
+
+def load_params_or_exit(path: str | Path = "params.yaml") -> Params:
+    """Like :func:`load_params`, but print the one-line error and exit with code 2."""
+    try:
+        return load_params(path)
+    except ParamsError as e:
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m taec.params [params.yaml]``: validate and report; exit 2 if invalid."""
+    args = sys.argv[1:] if argv is None else argv
+    path = args[0] if args else "params.yaml"
+    load_params_or_exit(path)
+    print(f"{path}: ok")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

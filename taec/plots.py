@@ -1,0 +1,138 @@
+"""Figures of the skill library, after the paper's Fig. 3 (PNG, Agg backend)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+from matplotlib.colors import LogNorm  # noqa: E402
+
+from taec.io import atomic_path  # noqa: E402
+
+__all__ = ["save_figure", "subsample", "plot_path_fan", "plot_speed_fan", "plot_endpoint_occupancy"]
+
+_MAX_LINES = 3000
+
+
+def save_figure(fig: plt.Figure, final: str | Path) -> None:
+    """Save ``fig`` as PNG atomically, with no timestamp metadata, and close it."""
+    with atomic_path(final) as tmp:
+        fig.savefig(tmp, format="png", dpi=120, metadata={"Software": None})
+    plt.close(fig)
+
+
+def subsample(n: int, k: int = _MAX_LINES) -> np.ndarray:
+    """Evenly spaced indices ``(<= k,)``, at most ``k`` of ``n`` (deterministic)."""
+    if n <= k:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, k).astype(np.int64))
+
+
+def _lines(
+    ax: plt.Axes, xs: np.ndarray, ys: np.ndarray, colour: np.ndarray, vmax: float
+) -> LineCollection:
+    idx = subsample(xs.shape[0])
+    segs = np.stack([xs[idx], ys[idx]], axis=-1)
+    lc = LineCollection(list(segs), cmap="viridis", linewidths=0.4, alpha=0.5)
+    lc.set_array(colour[idx])
+    lc.set_clim(0.0, vmax)
+    ax.add_collection(lc)
+    ax.autoscale()
+    return lc
+
+
+def plot_path_fan(
+    raw_xy: tuple[np.ndarray, np.ndarray, np.ndarray],
+    skill_xy: tuple[np.ndarray, np.ndarray, np.ndarray],
+    v_max: float,
+    horizon: int,
+    final: str | Path,
+) -> None:
+    """Fig. 3a: raw trajectories and the library's skills in the ego frame.
+
+    Args:
+        raw_xy: ``(x, y, v0)`` with x, y ``(n, N + 1)`` [m] and v0 ``(n,)`` [m/s].
+        skill_xy: the same for the kept skills, ``(k, T + 1)``.
+    """
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    for ax, (x, y, v0), title in zip(
+        axes,
+        (raw_xy, skill_xy),
+        ("raw trajectories (lattice paths)", f"skills, T = {horizon}"),
+        strict=True,
+    ):
+        lc = _lines(ax, x, y, v0, v_max)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x, forward [m]")
+        ax.set_ylabel("y, left [m]")
+        ax.set_title(f"{title}: {min(len(x), _MAX_LINES)} of {len(x)} shown")
+        ax.grid(alpha=0.3)
+    fig.colorbar(lc, ax=axes, label="initial speed [m/s]", shrink=0.8)
+    save_figure(fig, final)
+
+
+def plot_speed_fan(
+    raw_tv: tuple[np.ndarray, np.ndarray],
+    skill_tv: tuple[np.ndarray, np.ndarray],
+    v_max: float,
+    horizon: int,
+    final: str | Path,
+) -> None:
+    """Fig. 3b: speed profiles v(t) of raw trajectories and of skills.
+
+    Args:
+        raw_tv: ``(t (N + 1,), v (n, N + 1))`` in s and m/s.
+        skill_tv: ``(t (T + 1,), v (k, T + 1))``.
+    """
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    for ax, (t, v), title in zip(
+        axes, (raw_tv, skill_tv), ("raw speed profiles", f"skills, T = {horizon}"), strict=True
+    ):
+        tt = np.broadcast_to(t, v.shape)
+        _lines(ax, tt, v, v[:, 0], v_max)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("v [m/s]")
+        ax.set_ylim(-0.5, v_max + 0.5)
+        ax.set_title(f"{title}: {min(len(v), _MAX_LINES)} of {len(v)} shown")
+        ax.grid(alpha=0.3)
+    save_figure(fig, final)
+
+
+def plot_endpoint_occupancy(
+    before: np.ndarray,
+    after: np.ndarray,
+    cell_xy: tuple[float, float],
+    horizon: int,
+    final: str | Path,
+) -> None:
+    """Fig. 3c: grid occupancy of skill end points (x_T, y_T), before and after filtering.
+
+    Args:
+        before, after: ``(n, 2)`` end points [m] of all windows and of kept skills.
+        cell_xy: histogram cell (x, y) [m]; the lookup table's own x and y cells.
+    """
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharex=True, sharey=True)
+    lo = before.min(axis=0)
+    hi = before.max(axis=0)
+    bx = np.arange(lo[0], hi[0] + cell_xy[0], cell_xy[0])
+    by = np.arange(lo[1], hi[1] + cell_xy[1], cell_xy[1])
+    if len(bx) < 2 or len(by) < 2:
+        bx, by = np.linspace(lo[0], hi[0] + 1e-6, 30), np.linspace(lo[1], hi[1] + 1e-6, 30)
+    for ax, pts, title in zip(
+        axes,
+        (before, after),
+        (f"all windows ({len(before)})", f"kept skills ({len(after)})"),
+        strict=True,
+    ):
+        h, _, _, im = ax.hist2d(pts[:, 0], pts[:, 1], bins=(bx, by), cmap="magma", cmin=1,
+                                norm=LogNorm())  # fmt: skip
+        ax.set_title(f"T = {horizon} end points, {title}")
+        ax.set_xlabel("x_T [m]")
+        ax.set_ylabel("y_T [m]")
+        fig.colorbar(im, ax=ax, label="skills per cell")
+    save_figure(fig, final)

@@ -1,0 +1,101 @@
+"""Cubic speed profiles v(t) = q0 + q1 t + q2 t^2 + q3 t^3 and their closed-form arc length.
+
+Four boundary conditions fix the cubic over the horizon T_h:
+
+1. v(0) = v0           (initial speed)
+2. v'(0) = a0          (initial acceleration)
+3. v(T_h) = v_end      (final speed)
+4. v'(T_h) = 0         (the profile settles: it reaches v_end with zero acceleration,
+                        so it neither overshoots nor ends mid-manoeuvre)
+
+Solving gives q0 = v0, q1 = a0, q2 = (3D + a0 T) / T^2, q3 = -(2D + a0 T) / T^3 with
+D = v_end - v0 - a0 T.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "fit_cubic",
+    "speed",
+    "acceleration",
+    "arc_length",
+    "speed_and_accel_bounds",
+    "profile_grid",
+]
+
+
+def fit_cubic(v0: np.ndarray, a0: np.ndarray, v_end: np.ndarray, horizon_s: float) -> np.ndarray:
+    """Return the cubic coefficients ``(n, 4)`` = (q0, q1, q2, q3) in SI units.
+
+    Args:
+        v0: initial speeds [m/s], shape ``(n,)``.
+        a0: initial accelerations [m/s^2], shape ``(n,)``.
+        v_end: final speeds [m/s], shape ``(n,)``.
+        horizon_s: T_h [s].
+    """
+    v0, a0, v_end = (np.asarray(a, dtype=np.float64) for a in (v0, a0, v_end))
+    t = float(horizon_s)
+    d = v_end - v0 - a0 * t
+    q2 = (3.0 * d + a0 * t) / t**2
+    q3 = -(2.0 * d + a0 * t) / t**3
+    return np.stack([v0, a0, q2, q3], axis=-1)
+
+
+def speed(q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Return v(t) [m/s], shape ``(n, len(t))`` for coefficients ``(n, 4)``."""
+    t = np.asarray(t, dtype=np.float64)[None, :]
+    return q[:, :1] + t * (q[:, 1:2] + t * (q[:, 2:3] + t * q[:, 3:4]))
+
+
+def acceleration(q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Return v'(t) [m/s^2], shape ``(n, len(t))``."""
+    t = np.asarray(t, dtype=np.float64)[None, :]
+    return q[:, 1:2] + t * (2.0 * q[:, 2:3] + t * 3.0 * q[:, 3:4])
+
+
+def arc_length(q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Return s(t) = integral_0^t v [m], in closed form, shape ``(n, len(t))``."""
+    t = np.asarray(t, dtype=np.float64)[None, :]
+    return t * (q[:, :1] + t * (q[:, 1:2] / 2 + t * (q[:, 2:3] / 3 + t * q[:, 3:4] / 4)))
+
+
+def speed_and_accel_bounds(
+    q: np.ndarray, horizon_s: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact extrema over [0, T_h]: ``(v_min, v_max, |a|_max)``, each ``(n,)``.
+
+    v is checked at both ends and at the real roots of v'(t) inside the horizon; a(t) is
+    a parabola, checked at both ends and at its vertex.
+    """
+    t_end = float(horizon_s)
+    q1, q2, q3 = q[:, 1], q[:, 2], q[:, 3]
+    cand = [np.zeros_like(q1), np.full_like(q1, t_end)]
+    # Roots of 3 q3 t^2 + 2 q2 t + q1 = 0.
+    a, b, c = 3.0 * q3, 2.0 * q2, q1
+    disc = b * b - 4.0 * a * c
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        quad = np.abs(a) > 1e-12
+        r1 = np.where(quad, (-b + sq) / (2.0 * a), np.where(np.abs(b) > 1e-12, -c / b, 0.0))
+        r2 = np.where(quad, (-b - sq) / (2.0 * a), 0.0)
+    for r in (r1, r2):
+        ok = (disc >= 0) & (r > 0) & (r < t_end)
+        cand.append(np.where(ok, r, 0.0))
+    ts = np.stack(cand, axis=1)  # (n, 4)
+    v = q[:, :1] + ts * (q[:, 1:2] + ts * (q[:, 2:3] + ts * q[:, 3:4]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vertex = np.where(np.abs(q3) > 1e-12, -q2 / (3.0 * q3), 0.0)
+    vertex = np.clip(vertex, 0.0, t_end)
+    ta = np.stack([np.zeros_like(q1), np.full_like(q1, t_end), vertex], axis=1)
+    acc = q[:, 1:2] + ta * (2.0 * q[:, 2:3] + ta * 3.0 * q[:, 3:4])
+    return v.min(axis=1), v.max(axis=1), np.abs(acc).max(axis=1)
+
+
+def profile_grid(
+    v0: np.ndarray, a0: np.ndarray, v_end: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every (v0, a0, v_end) combination, in a fixed order; three arrays ``(n,)``."""
+    g0, ga, ge = np.meshgrid(v0, a0, v_end, indexing="ij")
+    return g0.ravel(), ga.ravel(), ge.ravel()

@@ -1,0 +1,63 @@
+"""Shared fixtures: a tiny, fast parameter set and helpers to write params files."""
+
+from __future__ import annotations
+
+import copy
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from taec.params import Params
+
+REPO = Path(__file__).resolve().parents[1]
+
+TINY: dict[str, Any] = {
+    "seed": 0,
+    "vehicle": {"speed_max_mps": 15.0},
+    "lattice": {
+        "longitudinal_m": {"min": 8.0, "max": 40.0, "count": 5},
+        "lateral_m": {"min": -8.0, "max": 8.0, "count": 5},
+        "heading_deg": {"min": -60.0, "max": 60.0, "count": 5},
+    },
+    "speed_profile": {
+        "horizon_s": 2.0,
+        "v0_mps": {"min": 0.0, "max": 15.0, "count": 4},
+        "a0_mps2": {"min": -1.0, "max": 1.0, "count": 2},
+        "v_end_mps": {"min": 0.0, "max": 15.0, "count": 4},
+        "min_path_fraction": 0.5,
+    },
+    "library": {
+        "horizons": [1, 10, 20],
+        "bins": {"x_m": 0.5, "y_m": 0.2, "heading_deg": 2.0, "v_mps": 0.5, "arc_m": 0.5},
+    },
+}
+
+
+def tiny_dict() -> dict[str, Any]:
+    """A deep copy of the tiny params mapping, to edit freely."""
+    return copy.deepcopy(TINY)
+
+
+@pytest.fixture
+def tiny_params() -> Params:
+    """The tiny profile as a validated object."""
+    return Params.model_validate(tiny_dict())
+
+
+def write_params(path: Path, data: dict[str, Any]) -> Path:
+    """Write ``data`` as YAML to ``path``; return the path."""
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def run_stage(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess[str]:
+    """Run ``python stages/<...>`` in a subprocess, capturing output."""
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    return subprocess.run(
+        [sys.executable, *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=600
+    )

@@ -1,0 +1,124 @@
+"""Cubic spiral solver: end poses, symmetry, straight lines, non-convergence."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from taec import lattice
+
+
+def _grid() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    gx, gy, gh = np.meshgrid(
+        np.linspace(4, 64, 16), np.linspace(-16, 16, 17), np.deg2rad(np.linspace(-90, 90, 13)),
+        indexing="ij",
+    )  # fmt: skip
+    return gx.ravel(), gy.ravel(), gh.ravel()
+
+
+def _integrate_end(sol: lattice.SpiralSolution, n: int = 4001) -> tuple[np.ndarray, ...]:
+    """Independent fine trapezoid integration of the solved course, to the end."""
+    sig = np.linspace(0.0, 1.0, n)
+    th = lattice.course(sig[None], sol.end_heading[:, None], sol.p[:, None])
+    dx = np.cos(th)
+    dy = np.sin(th)
+    x = np.trapezoid(dx, sig, axis=1) * sol.length
+    y = np.trapezoid(dy, sig, axis=1) * sol.length
+    return x, y, th[:, -1]
+
+
+def test_end_pose_reached_within_1cm_and_0_1deg() -> None:
+    x, y, h = _grid()
+    sol = lattice.solve_spirals(x, y, h)
+    ok = sol.converged
+    assert ok.mean() > 0.95
+    xe, ye, he = _integrate_end(
+        lattice.SpiralSolution(**{k: getattr(sol, k)[ok] for k in sol.__dataclass_fields__})
+    )
+    assert np.max(np.hypot(xe - x[ok], ye - y[ok])) < 0.01
+    assert np.max(np.abs(np.rad2deg(he - h[ok]))) < 0.1
+
+
+def test_boundary_curvature_is_zero_and_cubic() -> None:
+    sol = lattice.solve_spirals(np.array([20.0]), np.array([5.0]), np.array([0.6]))
+    k = lattice.curvature(np.array([0.0, 1.0]), sol.end_heading, sol.p, sol.length)
+    np.testing.assert_allclose(k, 0.0, atol=1e-12)
+    # kappa(s) is a cubic in s: its 4th finite difference vanishes.
+    s = np.linspace(0, 1, 9)
+    ks = lattice.curvature(s, sol.end_heading, sol.p, sol.length)
+    assert np.max(np.abs(np.diff(ks, 4))) < 1e-12
+
+
+def test_straight_end_node_gives_straight_path() -> None:
+    sol = lattice.solve_spirals(np.array([5.0, 30.0]), np.zeros(2), np.zeros(2))
+    assert sol.converged.all()
+    np.testing.assert_allclose(sol.p, 0.0, atol=1e-12)
+    np.testing.assert_allclose(sol.length, [5.0, 30.0], rtol=1e-12)
+    table = lattice.build_path_table(sol, cg_to_rear_m=2.5)
+    s = np.linspace(0, 30.0, 7)
+    x, y, course, yaw, kap = table.states(np.ones(7, dtype=int), s)
+    np.testing.assert_allclose(x, s, atol=1e-9)
+    np.testing.assert_allclose([y, course, yaw, kap], 0.0, atol=1e-12)
+
+
+def test_mirrored_lateral_offsets_give_mirrored_paths() -> None:
+    x = np.array([10.0, 24.0, 40.0])
+    y = np.array([3.0, 6.0, -8.0])
+    h = np.deg2rad([20.0, -15.0, 45.0])
+    a = lattice.solve_spirals(x, y, h)
+    b = lattice.solve_spirals(x, -y, -h)
+    np.testing.assert_allclose(b.p, -a.p, atol=1e-12)
+    np.testing.assert_allclose(b.length, a.length, rtol=1e-12)
+    ta = lattice.build_path_table(a, 2.5)
+    tb = lattice.build_path_table(b, 2.5)
+    np.testing.assert_allclose(tb.x, ta.x, atol=1e-12)
+    np.testing.assert_allclose(tb.y, -ta.y, atol=1e-12)
+    np.testing.assert_allclose(tb.yaw, -ta.yaw, atol=1e-12)
+
+
+def test_non_converging_nodes_are_reported() -> None:
+    x, y, h = _grid()
+    sol = lattice.solve_spirals(x, y, h, max_iter=1)
+    assert (~sol.converged).sum() > 0
+    bad = ~sol.converged
+    assert np.all(sol.residual_m[bad] >= 1e-6)
+    assert np.all(sol.iterations[bad] == 1)
+
+
+def test_batched_equals_one_at_a_time() -> None:
+    x, y, h = (a[::37] for a in _grid())
+    a = lattice.solve_spirals(x, y, h)
+    b = lattice.solve_spirals_one_at_a_time(x, y, h)
+    np.testing.assert_array_equal(a.converged, b.converged)
+    np.testing.assert_allclose(a.p, b.p, atol=1e-9)
+    np.testing.assert_allclose(a.length, b.length, atol=1e-9)
+
+
+def test_path_table_matches_independent_integration() -> None:
+    sol = lattice.solve_spirals(np.array([12.0, 30.0]), np.array([6.0, -4.0]),
+                                np.deg2rad([60.0, -10.0]))  # fmt: skip
+    table = lattice.build_path_table(sol, cg_to_rear_m=2.5)
+    frac = np.array([0.13, 0.5, 0.77, 1.0])
+    for i in range(2):
+        s = frac * sol.length[i]
+        x, y, course, _, _ = table.states(np.full(4, i), s)
+        sig = np.linspace(0.0, 1.0, 40001)
+        th = lattice.course(sig, sol.end_heading[i], sol.p[i])
+        for j, f in enumerate(frac):
+            m = sig <= f
+            xe = np.trapezoid(np.cos(th[m]), sig[m]) * sol.length[i]
+            ye = np.trapezoid(np.sin(th[m]), sig[m]) * sol.length[i]
+            assert abs(x[j] - xe) < 1e-4 and abs(y[j] - ye) < 1e-4
+
+
+def test_yaw_follows_the_bicycle_relation() -> None:
+    """d psi / ds = sin(course - psi) / l_r along the path (highway-env's kinematics)."""
+    sol = lattice.solve_spirals(np.array([20.0]), np.array([8.0]), np.deg2rad([75.0]))
+    table = lattice.build_path_table(sol, cg_to_rear_m=2.5)
+    s = np.linspace(0.5, sol.length[0] - 0.5, 200)
+    ds = 1e-4
+    _, _, course, yaw, _ = table.states(np.zeros_like(s, dtype=int), s)
+    _, _, _, yaw2, _ = table.states(np.zeros_like(s, dtype=int), s + ds)
+    np.testing.assert_allclose((yaw2 - yaw) / ds, np.sin(course - yaw) / 2.5, atol=1e-4)
+    # The slip starts at zero (the path starts straight) and stays within full lock.
+    assert abs(course[0] - yaw[0]) < 0.01
+    assert np.max(np.abs(course - yaw)) < np.arctan(0.5 * np.tan(np.pi / 4))

@@ -1,0 +1,157 @@
+"""params.yaml validation: every class of error stops with one line and exit code 2."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import pytest
+
+from taec.params import ParamsError, load_params
+from tests.conftest import REPO, run_stage, tiny_dict, write_params
+
+
+def _error(tmp_path: Path, data: dict) -> str:
+    path = write_params(tmp_path / "params.yaml", data)
+    with pytest.raises(ParamsError) as e:
+        load_params(path)
+    msg = str(e.value)
+    assert "\n" not in msg
+    return msg
+
+
+def test_repo_params_are_valid() -> None:
+    p = load_params(REPO / "params.yaml")
+    assert p.library.horizons == [1, 10, 20]
+    assert p.raw_steps == 40
+
+
+def test_unknown_top_level_key_names_key_and_accepted(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["lattise"] = {}
+    msg = _error(tmp_path, d)
+    assert "unknown key 'lattise'" in msg
+    assert "lattice" in msg and "speed_profile" in msg
+
+
+def test_unknown_nested_key(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["lattice"]["lateral_m"]["step"] = 2
+    msg = _error(tmp_path, d)
+    assert "lattice.lateral_m.step" in msg
+    assert "min, max, count" in msg
+
+
+def test_wrong_type(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["lattice"]["lateral_m"]["count"] = "nine"
+    msg = _error(tmp_path, d)
+    assert "lattice.lateral_m.count" in msg and "integer" in msg
+
+
+def test_float_given_for_int_is_rejected(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["library"]["horizons"] = [1, 10.5, 20]
+    msg = _error(tmp_path, d)
+    assert "library.horizons[1]" in msg
+
+
+def test_non_positive_horizon(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["library"]["horizons"] = [0, 10]
+    msg = _error(tmp_path, d)
+    assert "library.horizons" in msg and "1 or even" in msg
+
+
+def test_odd_horizon(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["library"]["horizons"] = [1, 9]
+    msg = _error(tmp_path, d)
+    assert "library.horizons[1]" in msg and "got 9" in msg and "stride T/2" in msg
+
+
+def test_horizon_longer_than_raw_trajectory(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["library"]["horizons"] = [40]  # raw trajectories have 20 steps here
+    msg = _error(tmp_path, d)
+    assert "library.horizons" in msg and "20 steps" in msg
+
+
+def test_min_greater_than_max(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["lattice"]["heading_deg"] = {"min": 30.0, "max": -30.0, "count": 3}
+    msg = _error(tmp_path, d)
+    assert "lattice.heading_deg" in msg and "must be <= max" in msg
+
+
+def test_bound_violation(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["library"]["bins"]["y_m"] = -0.1
+    msg = _error(tmp_path, d)
+    assert "library.bins.y_m" in msg and "greater than 0" in msg
+
+
+def test_cross_section_violation(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["speed_profile"]["v0_mps"]["max"] = 30.0  # above vehicle.speed_max_mps
+    msg = _error(tmp_path, d)
+    assert "speed_profile.v0_mps" in msg and "15.0" in msg
+
+
+def test_end_nodes_behind(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["lattice"]["longitudinal_m"]["min"] = 0.0
+    msg = _error(tmp_path, d)
+    assert "lattice.longitudinal_m.min" in msg
+
+
+def test_missing_section(tmp_path: Path) -> None:
+    d = tiny_dict()
+    del d["library"]
+    assert "missing key 'library'" in _error(tmp_path, d)
+
+
+def test_not_yaml(tmp_path: Path) -> None:
+    path = tmp_path / "params.yaml"
+    path.write_text("lattice: [unclosed\n")
+    with pytest.raises(ParamsError, match="not valid YAML"):
+        load_params(path)
+
+
+def _digest(root: Path) -> dict[str, str]:
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
+
+
+@pytest.mark.parametrize("stage", ["generate", "library"])
+def test_stage_exits_2_with_one_line_and_touches_nothing(tmp_path: Path, stage: str) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "precious.parquet").write_bytes(b"earlier results")
+    d = tiny_dict()
+    d["library"]["horizons"] = [1, 7]
+    params = write_params(tmp_path / "params.yaml", d)
+    before = _digest(tmp_path)
+    args = [f"stages/{stage}.py", "--params", str(params), "--out", str(out)]
+    if stage == "library":
+        args += ["--horizon", "1", "--raw", str(tmp_path / "missing.parquet")]
+    r = run_stage(*args)
+    assert r.returncode == 2, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, r.stderr
+    assert "library.horizons[1]" in lines[0] and "got 7" in lines[0]
+    assert _digest(tmp_path) == before
+
+
+def test_cli_validates(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["vehicle"]["speed_max_mps"] = "fast"
+    params = write_params(tmp_path / "params.yaml", d)
+    r = run_stage("-m", "taec.params", str(params))
+    assert r.returncode == 2
+    assert "vehicle.speed_max_mps" in r.stderr
+    ok = run_stage("-m", "taec.params", str(REPO / "params.yaml"))
+    assert ok.returncode == 0 and "ok" in ok.stdout

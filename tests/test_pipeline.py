@@ -1,0 +1,98 @@
+"""End to end: `dvc repro` of generate + library on the tiny profile in a temporary copy."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from tests.conftest import REPO, TINY, write_params
+
+pytestmark = pytest.mark.slow
+
+_COPY = ("dvc.yaml", "pyproject.toml", "taec", "stages", ".dvc/config", ".dvc/.gitignore")
+
+
+def _sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
+    bindir = str(Path(sys.executable).parent)
+    env = dict(os.environ, PATH=bindir + os.pathsep + os.environ["PATH"], PYTHONPATH=str(cwd))
+    r = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, f"{cmd} failed:\n{r.stdout}\n{r.stderr}"
+    return r
+
+
+@pytest.fixture(scope="module")
+def repo(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("repo")
+    for name in _COPY:
+        src = REPO / name
+        dst = root / name
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        if src.is_dir():
+            shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            shutil.copy2(src, dst)
+    write_params(root / "params.yaml", TINY)
+    _run(["git", "init", "-q"], root)
+    _run([sys.executable, "-m", "dvc", "repro", "--quiet"], root)
+    return root
+
+
+def test_outputs_exist_with_contract_columns(repo: Path) -> None:
+    raw = pd.read_parquet(repo / "data/raw/trajectories.parquet")
+    assert {"traj_id", "step", "t", "x", "y", "heading", "v"} <= set(raw.columns)
+    summary = json.loads((repo / "data/raw/summary.json").read_text())
+    assert summary["trajectories"] == raw["traj_id"].nunique() > 0
+    for t in TINY["library"]["horizons"]:
+        out = repo / f"data/library/T{t}"
+        skills = pd.read_parquet(out / "skills.parquet")
+        assert {"skill_id", "step", "x", "y", "heading", "v"} <= set(skills.columns)
+        assert skills["step"].max() == t
+        metrics = json.loads((out / "metrics.json").read_text())
+        assert metrics["kept"] == skills["skill_id"].nunique()
+        for png in ("fig3a_paths.png", "fig3b_speed.png", "fig3c_occupancy.png"):
+            assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_pipeline_is_up_to_date_after_repro(repo: Path) -> None:
+    r = _run([sys.executable, "-m", "dvc", "status"], repo)
+    assert "changed" not in r.stdout, r.stdout
+
+
+def test_same_params_give_the_same_library_bytes(repo: Path) -> None:
+    files = [repo / "data/raw/trajectories.parquet"] + [
+        repo / f"data/library/T{t}/skills.parquet" for t in TINY["library"]["horizons"]
+    ]
+    before = [_sha(f) for f in files]
+    _run([sys.executable, "-m", "dvc", "repro", "--force", "--quiet"], repo)
+    assert [_sha(f) for f in files] == before
+
+
+def test_bad_params_under_dvc_lose_nothing(repo: Path) -> None:
+    outs = [repo / "data/raw/trajectories.parquet", repo / "data/library/T10/skills.parquet"]
+    before = [_sha(f) for f in outs]
+    good = (repo / "params.yaml").read_text()
+    bad = dict(TINY, lattice=dict(TINY["lattice"], lateral_m={"min": 1.0, "max": -1.0,
+                                                               "count": 3}))  # fmt: skip
+    write_params(repo / "params.yaml", bad)
+    try:
+        bindir = str(Path(sys.executable).parent)
+        env = dict(os.environ, PATH=bindir + os.pathsep + os.environ["PATH"])
+        r = subprocess.run([sys.executable, "-m", "dvc", "repro"], cwd=repo, env=env,
+                           capture_output=True, text=True, timeout=600)  # fmt: skip
+        assert r.returncode != 0
+        assert "lattice.lateral_m" in r.stdout + r.stderr
+        assert [_sha(f) for f in outs] == before
+    finally:
+        (repo / "params.yaml").write_text(good)

@@ -1,0 +1,53 @@
+"""Cubic speed profiles: the four boundary conditions, closed-form arc length, extrema."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from taec import speed_profile as spf
+
+
+def _profiles() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    v0, a0, ve = spf.profile_grid(np.linspace(0, 15, 7), np.array([-2.0, 0.0, 2.0]),
+                                  np.linspace(0, 15, 7))  # fmt: skip
+    return v0, a0, ve, spf.fit_cubic(v0, a0, ve, 4.0)
+
+
+def test_four_boundary_conditions_hold() -> None:
+    v0, a0, ve, q = _profiles()
+    t = np.array([0.0, 4.0])
+    v = spf.speed(q, t)
+    a = spf.acceleration(q, t)
+    np.testing.assert_allclose(v[:, 0], v0, atol=1e-12)
+    np.testing.assert_allclose(a[:, 0], a0, atol=1e-12)
+    np.testing.assert_allclose(v[:, 1], ve, atol=1e-12)
+    np.testing.assert_allclose(a[:, 1], 0.0, atol=1e-12)
+
+
+def test_constant_speed_gives_known_distance() -> None:
+    q = spf.fit_cubic(np.array([10.0]), np.array([0.0]), np.array([10.0]), 4.0)
+    np.testing.assert_allclose(spf.arc_length(q, np.array([0.0, 1.0, 4.0])), [[0, 10, 40]])
+
+
+def test_arc_length_is_integral_of_speed() -> None:
+    *_, q = _profiles()
+    t = np.linspace(0, 4.0, 40001)
+    v = spf.speed(q, t)
+    s_num = np.concatenate(
+        [np.zeros((len(q), 1)), np.cumsum((v[:, 1:] + v[:, :-1]) / 2 * np.diff(t), axis=1)],
+        axis=1,
+    )
+    np.testing.assert_allclose(spf.arc_length(q, t), s_num, atol=1e-6)
+
+
+def test_exact_bounds_match_dense_sampling() -> None:
+    *_, q = _profiles()
+    t = np.linspace(0, 4.0, 100001)
+    v = spf.speed(q, t)
+    a = spf.acceleration(q, t)
+    vmin, vmax, amax = spf.speed_and_accel_bounds(q, 4.0)
+    np.testing.assert_allclose(vmin, v.min(axis=1), atol=1e-6)
+    np.testing.assert_allclose(vmax, v.max(axis=1), atol=1e-6)
+    np.testing.assert_allclose(amax, np.abs(a).max(axis=1), atol=1e-6)
+    # Some profiles overshoot: the bounds must catch an interior extremum.
+    assert np.any(vmax > np.maximum(q[:, 0], spf.speed(q, np.array([4.0]))[:, 0]) + 0.1)
