@@ -59,3 +59,42 @@ stages:
           persist: true
       - data/library/T${item.horizon}/fig3c_occupancy.png:
           persist: true
+
+  vae:
+    matrix:
+      horizon: ${library.horizons}
+      latent: ${vae.latent_dims}
+    cmd: python stages/vae.py --horizon ${item.horizon} --latent ${item.latent}
+    deps:
+      - data/library/T${item.horizon}/skills.parquet
+      - stages/vae.py
+      - taec/vae.py
+      - taec/vae_train.py
+      - taec/vae_plots.py
+      - taec/kinematics.py
+      - taec/library.py
+      - taec/params.py
+      - taec/io.py
+    params:
+      - seed
+      - vehicle
+      - vae
+    outs:
+      - data/vae/T${item.horizon}_z${item.latent}/model.pt:
+          persist: true
+      - data/vae/T${item.horizon}_z${item.latent}/timing.json:
+          cache: false
+          persist: true
+    metrics:
+      - data/vae/T${item.horizon}_z${item.latent}/metrics.json:
+          cache: false
+          persist: true
+    plots:
+      - data/vae/T${item.horizon}_z${item.latent}/curves.csv:
+          x: epoch
+          y: val_ade_m
+          persist: true
+      - data/vae/T${item.horizon}_z${item.latent}/fig_reconstructions.png:
+          persist: true
+      - data/vae/T${item.horizon}_z${item.latent}/fig9_latent.png:
+          persist: true

@@ -39,3 +39,20 @@ library:
     heading_deg: 2.0
     v_mps: 0.5
     arc_m: 0.5
+
+# Skill VAE (Sec. III-B): LSTM encoder -> Gaussian z; autoregressive LSTM decoder -> T
+# controls integrated by highway-env's bicycle. One model per horizon x latent size.
+vae:
+  latent_dims: [2, 5, 10]
+  main_horizon: 10       # the model RL uses: T = 10, z = 5
+  main_latent_dim: 5
+  hidden: 64
+  embed: 64
+  beta_kl: 0.001
+  loss: {position: 1.0, speed: 1.0, heading: 1.0, final_position: 0.1}
+  lr: 0.002              # Adam, cosine-decayed to 0 over the epochs
+  batch_size: 256
+  epochs: 40
+  val_fraction: 0.1
+  checkpoint_every: 1
+  device: auto           # auto: CUDA when present

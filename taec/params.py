@@ -27,6 +27,8 @@ __all__ = [
     "SpeedProfileParams",
     "LibraryBins",
     "LibraryParams",
+    "VaeLossWeights",
+    "VaeParams",
     "Params",
     "ParamsError",
     "load_params",
@@ -213,6 +215,64 @@ class LibraryParams(_Strict):
         return hs
 
 
+class VaeLossWeights(_FloatsAccepted):
+    """Weights of the reconstruction terms, each a mean over steps 1..T and the batch."""
+
+    position: float = Field(1.0, ge=0)
+    """Squared position error [m^2]."""
+    speed: float = Field(1.0, ge=0)
+    """Squared speed error [(m/s)^2]."""
+    heading: float = Field(1.0, ge=0)
+    """Squared heading error [rad^2]."""
+    final_position: float = Field(0.1, ge=0)
+    """Final displacement error [m] (not squared), as in the authors' loss."""
+
+
+class VaeParams(_FloatsAccepted):
+    """The skill VAE (paper Sec. III-B) and its training."""
+
+    latent_dims: list[int] = Field(default_factory=lambda: [2, 5, 10], min_length=1)
+    """Latent sizes trained for each library horizon (the ablation grid)."""
+    main_horizon: int = Field(10, ge=1)
+    """T of the model the RL stages use."""
+    main_latent_dim: int = Field(5, ge=1)
+    """Latent size of the model the RL stages use."""
+    hidden: int = Field(64, ge=4, le=4096)
+    """LSTM hidden size, encoder and decoder."""
+    embed: int = Field(64, ge=4, le=4096)
+    """Size of the state and latent embeddings fed to the decoder LSTM."""
+    beta_kl: float = Field(0.001, ge=0)
+    """Weight of KL(q(z|tau) || N(0, I)), summed over latent dimensions."""
+    loss: VaeLossWeights = Field(default_factory=VaeLossWeights)
+    lr: float = Field(2e-3, gt=0, le=1.0)
+    """Adam learning rate."""
+    batch_size: int = Field(256, ge=1)
+    epochs: int = Field(40, ge=1)
+    val_fraction: float = Field(0.1, gt=0, lt=1)
+    """Share of skills held out, by a seeded permutation."""
+    checkpoint_every: int = Field(1, ge=1)
+    """Epochs between checkpoints (resume points)."""
+    device: str = "auto"
+    """auto (CUDA when present), cpu or cuda."""
+
+    @field_validator("latent_dims")
+    @classmethod
+    def _dims(cls, ds: list[int]) -> list[int]:
+        for i, d in enumerate(ds):
+            if d < 1:
+                raise ParamsError(f"got {d}; accepted: positive integers", key=f"[{i}]")
+        if len(set(ds)) != len(ds):
+            raise ParamsError("must not repeat a latent size")
+        return ds
+
+    @field_validator("device")
+    @classmethod
+    def _device(cls, d: str) -> str:
+        if d not in ("auto", "cpu", "cuda"):
+            raise ParamsError(f"got {d!r}; accepted: auto, cpu, cuda")
+        return d
+
+
 class Params(_Strict):
     """Everything in params.yaml."""
 
@@ -222,6 +282,7 @@ class Params(_Strict):
     lattice: LatticeParams
     speed_profile: SpeedProfileParams
     library: LibraryParams
+    vae: VaeParams = Field(default_factory=VaeParams)
 
     @model_validator(mode="after")
     def _cross(self) -> Self:
@@ -252,6 +313,16 @@ class Params(_Strict):
                     " (speed_profile.horizon_s / vehicle.dt_s)",
                     key="library.horizons",
                 )
+        if self.vae.main_horizon not in self.library.horizons:
+            raise ParamsError(
+                f"{self.vae.main_horizon} is not in library.horizons {self.library.horizons}",
+                key="vae.main_horizon",
+            )
+        if self.vae.main_latent_dim not in self.vae.latent_dims:
+            raise ParamsError(
+                f"{self.vae.main_latent_dim} is not in vae.latent_dims {self.vae.latent_dims}",
+                key="vae.main_latent_dim",
+            )
         return self
 
     @property

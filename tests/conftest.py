@@ -35,6 +35,16 @@ TINY: dict[str, Any] = {
         "horizons": [1, 10, 20],
         "bins": {"x_m": 0.5, "y_m": 0.2, "heading_deg": 2.0, "v_mps": 0.5, "arc_m": 0.5},
     },
+    "vae": {
+        "latent_dims": [2, 5],
+        "main_horizon": 10,
+        "main_latent_dim": 5,
+        "hidden": 16,
+        "embed": 16,
+        "epochs": 2,
+        "batch_size": 256,
+        "device": "cpu",
+    },
 }
 
 

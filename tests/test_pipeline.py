@@ -63,6 +63,17 @@ def test_outputs_exist_with_contract_columns(repo: Path) -> None:
         assert metrics["kept"] == skills["skill_id"].nunique()
         for png in ("fig3a_paths.png", "fig3b_speed.png", "fig3c_occupancy.png"):
             assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        for z in TINY["vae"]["latent_dims"]:
+            vae = repo / f"data/vae/T{t}_z{z}"
+            m = json.loads((vae / "metrics.json").read_text())
+            assert {"val_ade_m", "val_fde_m", "val_heading_err_rad", "val_speed_err_mps",
+                    "val_kl"} <= set(m)  # fmt: skip
+            assert m["epochs"] == TINY["vae"]["epochs"]
+            curves = pd.read_csv(vae / "curves.csv")
+            assert list(curves["epoch"]) == list(range(1, TINY["vae"]["epochs"] + 1))
+            for png in ("fig_reconstructions.png", "fig9_latent.png"):
+                assert (vae / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+            assert not (repo / f"data/checkpoints/vae/T{t}_z{z}.pt").exists()
 
 
 def test_pipeline_is_up_to_date_after_repro(repo: Path) -> None:
@@ -74,9 +85,11 @@ def test_same_params_give_the_same_library_bytes(repo: Path) -> None:
     files = [repo / "data/raw/trajectories.parquet"] + [
         repo / f"data/library/T{t}/skills.parquet" for t in TINY["library"]["horizons"]
     ]
-    before = [_sha(f) for f in files]
+    metrics = [repo / f"data/vae/T{t}_z{z}/metrics.json" for t in TINY["library"]["horizons"]
+               for z in TINY["vae"]["latent_dims"]]  # fmt: skip
+    before = [_sha(f) for f in files + metrics]
     _run([sys.executable, "-m", "dvc", "repro", "--force", "--quiet"], repo)
-    assert [_sha(f) for f in files] == before
+    assert [_sha(f) for f in files + metrics] == before
 
 
 def test_bad_params_under_dvc_lose_nothing(repo: Path) -> None:

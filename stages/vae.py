@@ -1,0 +1,83 @@
+"""DVC stage ``vae@T-z``: train the skill VAE on ``data/library/T{T}`` -> ``data/vae/T{T}_z{z}/``.
+
+Writes ``model.pt`` (weights and config; load with ``SkillVAE.load``), ``metrics.json``
+(validation ADE/FDE [m], heading [rad] and speed [m/s] errors, KL), ``curves.csv``
+(per-epoch training curves, a dvc plot), ``timing.json``, ``fig_reconstructions.png``
+and ``fig9_latent.png``. An interrupted run resumes from
+``data/checkpoints/vae/T{T}_z{z}.pt``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from taec.io import staged_dir, write_csv, write_json
+from taec.library import skills_from_frame
+from taec.params import load_params_or_exit
+from taec.vae import VaeConfig
+from taec.vae_plots import plot_latent_map, plot_reconstructions
+from taec.vae_train import train_vae
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Train one (T, z) model; returns the exit code (2 for invalid params)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--horizon", type=int, required=True, help="skill horizon T [steps]")
+    ap.add_argument("--latent", type=int, required=True, help="latent size")
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--library", default=None, type=Path, help="default: data/library/T{T}")
+    ap.add_argument("--out", default=None, type=Path, help="default: data/vae/T{T}_z{z}")
+    ap.add_argument("--checkpoint", default=None, type=Path)
+    args = ap.parse_args(argv)
+    params = load_params_or_exit(args.params)
+    t, z = args.horizon, args.latent
+    if t not in params.library.horizons or z not in params.vae.latent_dims:
+        print(
+            f"error: (--horizon {t}, --latent {z}) is not in library.horizons "
+            f"{params.library.horizons} x vae.latent_dims {params.vae.latent_dims}"
+        )
+        return 2
+    name = f"T{t}_z{z}"
+    out = args.out or Path(f"data/vae/{name}")
+    ckpt = args.checkpoint or Path(f"data/checkpoints/vae/{name}.pt")
+    library = args.library or Path(f"data/library/T{t}")
+
+    skills = skills_from_frame(pd.read_parquet(library / "skills.parquet"))
+    t0 = time.perf_counter()
+    ckpt.parent.mkdir(parents=True, exist_ok=True)
+    result = train_vae(
+        skills, VaeConfig.from_params(params, t, z), params.vae, params.seed, checkpoint=ckpt
+    )
+    if result.resumed_from_epoch:
+        print(f"vae {name}: resumed from the checkpoint at epoch {result.resumed_from_epoch}")
+    train_s = time.perf_counter() - t0
+    with staged_dir(out) as tmp:
+        result.model.save(tmp / "model.pt")
+        write_json(result.metrics, tmp / "metrics.json")
+        write_csv(pd.DataFrame(result.curves), tmp / "curves.csv")
+        write_json(
+            {
+                "train_seconds_this_run": round(train_s, 2),
+                "resumed_from_epoch": result.resumed_from_epoch,
+            },
+            tmp / "timing.json",
+        )
+        assert result.val_states is not None
+        plot_reconstructions(result.model, result.val_states, tmp / "fig_reconstructions.png")
+        plot_latent_map(result.model, tmp / "fig9_latent.png", seed=params.seed)
+    ckpt.unlink(missing_ok=True)  # the outputs are final now
+    m = result.metrics
+    print(
+        f"vae {name}: val ADE {m['val_ade_m']:.3f} m, FDE {m['val_fde_m']:.3f} m, "
+        f"heading {m['val_heading_err_rad']:.4f} rad, speed {m['val_speed_err_mps']:.3f} "
+        f"m/s, {train_s:.0f} s on {m['device']} -> {out}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

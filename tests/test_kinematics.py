@@ -1,0 +1,85 @@
+"""The bicycle model against highway-env's own Vehicle, stepped in a real env."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import highway_env  # noqa: F401  (registers the envs)
+import numpy as np
+import pytest
+import torch
+
+from taec.kinematics import Bicycle, feasible_accel_bounds, rollout_np, rollout_torch
+
+V_MAX = 15.0
+
+
+def _drive_highway_env(seed: int, steps: int = 100) -> tuple[np.ndarray, np.ndarray]:
+    """Random ContinuousAction controls in highway-v0 with no traffic.
+
+    Returns the ego states ``(steps + 1, 4)`` and the physical controls ``(steps, 2)``.
+    """
+    env = gym.make(
+        "highway-v0",
+        config={
+            "action": {"type": "ContinuousAction", "speed_range": [0.0, V_MAX]},
+            "vehicles_count": 0,
+            "simulation_frequency": 10,
+            "policy_frequency": 10,
+            "duration": 1000,
+        },
+    )
+    env.reset(seed=seed)
+    ego = env.unwrapped.vehicle
+    rng = np.random.default_rng(seed)
+    states = [[*ego.position, ego.heading, ego.speed]]
+    controls = []
+    for _ in range(steps):
+        act = rng.uniform(-1.0, 1.0, size=2)
+        act[1] *= 0.3  # keep the car roughly on the road
+        env.step(act)
+        controls.append([act[0] * 5.0, act[1] * np.pi / 4])
+        states.append([*ego.position, ego.heading, ego.speed])
+    env.close()
+    return np.array(states), np.array(controls)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_numpy_and_torch_match_highway_env(seed: int) -> None:
+    ref, u = _drive_highway_env(seed)
+    model = Bicycle(speed_max_mps=V_MAX)
+    # The ego spawns above V_MAX here, so highway-env's speed clip is exercised too.
+    assert ref[0, 3] > V_MAX
+    ours = rollout_np(ref[None, 0], u[None], model)[0]
+    assert np.max(np.abs(ours[:, :2] - ref[:, :2])) < 1e-5
+    assert np.max(np.abs(ours[:, 2] - ref[:, 2])) < 1e-6
+    assert np.max(np.abs(ours[:, 3] - ref[:, 3])) < 1e-6
+    t = rollout_torch(
+        torch.tensor(ref[None, 0], dtype=torch.float64),
+        torch.tensor(u[None], dtype=torch.float64),
+        model,
+    )[0].numpy()
+    assert np.max(np.abs(t[:, :2] - ref[:, :2])) < 1e-5
+    assert np.max(np.abs(t[:, 2] - ref[:, 2])) < 1e-6
+
+
+def test_known_motion_straight_and_circle() -> None:
+    model = Bicycle()
+    # Straight at constant speed: x = v t.
+    s = rollout_np(np.array([[0.0, 0.0, 0.0, 10.0]]), np.zeros((1, 10, 2)), model)[0]
+    np.testing.assert_allclose(s[:, 0], 10.0 * np.arange(11) * 0.1)
+    # Constant steering: heading rate v sin(beta) / l_r.
+    d = 0.2
+    s = rollout_np(np.array([[0.0, 0.0, 0.0, 5.0]]), np.tile([0.0, d], (1, 20, 1)), model)[0]
+    beta = np.arctan(0.5 * np.tan(d))
+    np.testing.assert_allclose(np.diff(s[:, 2]), 5.0 * np.sin(beta) / 2.5 * 0.1)
+
+
+def test_feasible_accel_bounds_keep_speed_in_range() -> None:
+    model = Bicycle()
+    v = torch.linspace(0.0, V_MAX, 31)
+    lo, hi = feasible_accel_bounds(v, model)
+    assert torch.all(lo <= hi)
+    for a in (lo, hi):
+        v1 = v + a * model.dt_s
+        assert torch.all(v1 >= -1e-6) and torch.all(v1 <= V_MAX + 1e-6)
+    assert torch.all(hi <= model.accel_max_mps2) and torch.all(lo >= -model.accel_max_mps2)
