@@ -67,7 +67,9 @@ class SkillVAE(nn.Module):
         super().__init__()
         self.config = config
         h, e, d = config.hidden, config.embed, config.latent_dim
-        self.encoder = nn.LSTM(4, h, batch_first=True)
+        # Encoder input per step: the normalised state and the normalised speed change
+        # since the previous step (so small accelerations are visible at any speed).
+        self.encoder = nn.LSTM(5, h, batch_first=True)
         self.to_posterior = nn.Linear(h, 2 * d)
         self.init_state = nn.Linear(d + 1, 2 * h)
         self.embed_z = nn.Linear(d, e)
@@ -84,7 +86,12 @@ class SkillVAE(nn.Module):
 
     def encode(self, states: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Posterior of ego-frame skills ``(B, T + 1, 4)``: ``(mu, logvar)``, each ``(B, d)``."""
-        _, (h_n, _) = self.encoder(self._normalise(states))
+        bike = self.config.bicycle
+        dv = torch.diff(states[..., 3], dim=1, prepend=states[:, :1, 3])
+        feats = torch.cat(
+            [self._normalise(states), (dv / (bike.accel_max_mps2 * bike.dt_s))[..., None]], -1
+        )
+        _, (h_n, _) = self.encoder(feats)
         mu, logvar = self.to_posterior(h_n[-1]).chunk(2, dim=-1)
         return mu, logvar.clamp(-12.0, 6.0)
 
