@@ -98,3 +98,24 @@ stages:
           persist: true
       - data/vae/T${item.horizon}_z${item.latent}/fig9_latent.png:
           persist: true
+
+  scenario:
+    matrix:
+      name: ${scenarios.names}
+    cmd: python stages/scenario.py --name ${item.name}
+    deps:
+      - stages/scenario.py
+      - taec/envs
+      - taec/params.py
+    params:
+      - vehicle
+      - scenarios
+      - reward
+      - bev
+    outs:
+      - data/scenarios/${item.name}/bev_channels.png:
+          persist: true
+    metrics:
+      - data/scenarios/${item.name}/summary.json:
+          cache: false
+          persist: true

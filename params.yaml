@@ -56,3 +56,48 @@ vae:
   val_fraction: 0.1
   checkpoint_every: 1
   device: auto           # auto: CUDA when present
+
+# Driving scenarios on highway-env (simulation = policy = 10 Hz, ContinuousAction).
+scenarios:
+  names: [highway, roundabout, intersection]
+  preview_episodes: 10   # scripted route-follower episodes in the `scenario` stage
+  traffic_density: 0.3   # 0.3 = highway-env's own default traffic in every scenario
+  goal_tolerance_m: 1.0  # success: progress >= route length - tolerance
+  highway:               # highway-v0
+    duration_s: 30.0
+    route_length_m: 250.0
+    lanes: 4
+    speed_limit_mps: 18.0  # traffic spawns at 0.7-0.8 of it
+    ego_speed_mps: 10.0
+  roundabout:            # roundabout-v1: enter south, leave by the north exit
+    duration_s: 20.0
+    exit: nxs
+    exit_distance_m: 20.0
+    ego_speed_mps: 8.0
+  intersection:          # intersection-v2: the left turn
+    duration_s: 20.0
+    exit: o1
+    exit_distance_m: 25.0
+    ego_speed_mps: 8.0
+
+# Per-step reward: c1 driving + c2 speed + c3 termination + c4 jerk (authors' dense reward).
+reward:
+  driving: 0.2           # per metre of route progress x lateral factor
+  speed: 0.05            # x v / v_max
+  low_speed: -0.04       # while v < low_speed_mps
+  low_speed_mps: 4.0
+  heading: -0.15         # x |heading error to lane| [rad]
+  jerk_bonus: 0.03
+  jerk: -0.6             # x tanh(|jerk| / jerk_scale_mps3)
+  jerk_scale_mps3: 100.0
+  success: 10.0
+  crash: -4.0
+  off_road: -5.0
+  timeout: -5.0
+  terminal_replaces_step: true
+
+# Bird's-eye view: 5 x size_px x size_px uint8, ego-centred, rotated with the ego.
+bev:
+  size_px: 64
+  m_per_px: 0.8          # 51 m across (paper: 200 px x 0.25 m = 50 m)
+  ego_history: 10

@@ -39,19 +39,28 @@ def main() -> int:
     """Run the benchmark and print its figures."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--params", default=str(REPO / "params.yaml"))
-    ap.add_argument("--serial-nodes", type=int, default=400,
-                    help="end nodes for the one-at-a-time baseline (it is slow)")  # fmt: skip
+    ap.add_argument(
+        "--serial-nodes",
+        type=int,
+        default=400,
+        help="end nodes for the one-at-a-time baseline (it is slow)",
+    )
     args = ap.parse_args()
     params = load_params_or_exit(args.params)
     lat = params.lattice
     x, y, h = _end_node_grid(params)
     n = x.size
 
-    t_batch = _best_of(lambda: lattice.solve_spirals(x, y, h, lat.newton_max_iter,
-                                                     lat.newton_tol_m), 5)  # fmt: skip
+    t_batch = _best_of(
+        lambda: lattice.solve_spirals(x, y, h, lat.newton_max_iter, lat.newton_tol_m), 5
+    )
     idx = np.linspace(0, n - 1, min(args.serial_nodes, n)).astype(int)
-    t_one = _best_of(lambda: lattice.solve_spirals_one_at_a_time(
-        x[idx], y[idx], h[idx], lat.newton_max_iter, lat.newton_tol_m), 2)  # fmt: skip
+    t_one = _best_of(
+        lambda: lattice.solve_spirals_one_at_a_time(
+            x[idx], y[idx], h[idx], lat.newton_max_iter, lat.newton_tol_m
+        ),
+        2,
+    )
     batched = n / t_batch
     serial = idx.size / t_one
     print(f"end nodes:            {n}")
@@ -62,15 +71,26 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         stages = [["stages/generate.py", "--out", str(out / "raw")]] + [
-            ["stages/library.py", "--horizon", str(t), "--raw",
-             str(out / "raw/trajectories.parquet"), "--out", str(out / f"T{t}")]
+            [
+                "stages/library.py",
+                "--horizon",
+                str(t),
+                "--raw",
+                str(out / "raw/trajectories.parquet"),
+                "--out",
+                str(out / f"T{t}"),
+            ]
             for t in params.library.horizons
-        ]  # fmt: skip
+        ]
         total = 0.0
         for argv in stages:
             t0 = time.perf_counter()
-            subprocess.run([sys.executable, *argv, "--params", args.params], cwd=REPO,
-                           check=True, capture_output=True)  # fmt: skip
+            subprocess.run(
+                [sys.executable, *argv, "--params", args.params],
+                cwd=REPO,
+                check=True,
+                capture_output=True,
+            )
             dt = time.perf_counter() - t0
             total += dt
             print(f"{' '.join(argv[:3]) if 'library' in argv[0] else argv[0]:<34} {dt:6.1f} s")

@@ -56,20 +56,28 @@ def main(argv: list[str] | None = None) -> int:
         )
         bar.update()
         plots.plot_path_fan(
-            (raw.x, raw.y, raw.v[:, 0]), (kept.x, kept.y, kept.v[:, 0]), v_max, horizon,
+            (raw.x, raw.y, raw.v[:, 0]),
+            (kept.x, kept.y, kept.v[:, 0]),
+            v_max,
+            horizon,
             tmp / "fig3a_paths.png",
-        )  # fmt: skip
+        )
         plots.plot_speed_fan(
-            (raw.t, raw.v), (np.arange(horizon + 1) * kept.dt_s, kept.v), v_max, horizon,
+            (raw.t, raw.v),
+            (np.arange(horizon + 1) * kept.dt_s, kept.v),
+            v_max,
+            horizon,
             tmp / "fig3b_speed.png",
-        )  # fmt: skip
+        )
         bar.update()
         cell = metrics["cell"]
         plots.plot_endpoint_occupancy(
             np.stack([windows.x[:, -1], windows.y[:, -1]], axis=1),
             np.stack([kept.x[:, -1], kept.y[:, -1]], axis=1),
-            (cell["x"], cell["y"]), horizon, tmp / "fig3c_occupancy.png",
-        )  # fmt: skip
+            (cell["x"], cell["y"]),
+            horizon,
+            tmp / "fig3c_occupancy.png",
+        )
         bar.update()
     bar.close()
     print(

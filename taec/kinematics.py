@@ -41,8 +41,15 @@ class Bicycle:
     @classmethod
     def from_params(cls, v: VehicleParams) -> Bicycle:
         """The bicycle of ``params.vehicle``."""
-        return cls(v.length_m, v.cg_to_rear_m, v.speed_min_mps, v.speed_max_mps,
-                   v.accel_max_mps2, v.steer_max_rad, v.dt_s)  # fmt: skip
+        return cls(
+            v.length_m,
+            v.cg_to_rear_m,
+            v.speed_min_mps,
+            v.speed_max_mps,
+            v.accel_max_mps2,
+            v.steer_max_rad,
+            v.dt_s,
+        )
 
 
 def rollout_np(state0: np.ndarray, controls: np.ndarray, model: Bicycle) -> np.ndarray:

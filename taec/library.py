@@ -60,9 +60,15 @@ class Skills:
     def take(self, idx: np.ndarray) -> Skills:
         """The skills at ``idx``, in that order."""
         return Skills(
-            self.x[idx], self.y[idx], self.heading[idx], self.v[idx], self.s[idx],
-            self.source_traj[idx], self.source_step[idx], self.dt_s,
-        )  # fmt: skip
+            self.x[idx],
+            self.y[idx],
+            self.heading[idx],
+            self.v[idx],
+            self.s[idx],
+            self.source_traj[idx],
+            self.source_step[idx],
+            self.dt_s,
+        )
 
 
 def stride_for(horizon: int) -> int:
@@ -116,10 +122,9 @@ def slice_windows(raw: RawTrajectories, horizon: int) -> Skills:
 def terminal_features(skills: Skills) -> np.ndarray:
     """The 5-D key features of each skill, ``(n, 5)``: x_T, y_T, heading_T, v_T, arc."""
     return np.stack(
-        [skills.x[:, -1], skills.y[:, -1], skills.heading[:, -1], skills.v[:, -1],
-         skills.s[:, -1]],
+        [skills.x[:, -1], skills.y[:, -1], skills.heading[:, -1], skills.v[:, -1], skills.s[:, -1]],
         axis=1,
-    )  # fmt: skip
+    )
 
 
 def bin_sizes(bins: LibraryBins, horizon: int, dt_s: float) -> np.ndarray:
@@ -129,9 +134,14 @@ def bin_sizes(bins: LibraryBins, horizon: int, dt_s: float) -> np.ndarray:
     """
     scale = horizon * dt_s / 1.0
     return np.array(
-        [bins.x_m * scale, bins.y_m * scale, np.deg2rad(bins.heading_deg) * scale,
-         bins.v_mps, bins.arc_m * scale]
-    )  # fmt: skip
+        [
+            bins.x_m * scale,
+            bins.y_m * scale,
+            np.deg2rad(bins.heading_deg) * scale,
+            bins.v_mps,
+            bins.arc_m * scale,
+        ]
+    )
 
 
 def filter_one_per_key(features: np.ndarray, cell: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
@@ -271,8 +281,12 @@ def skills_from_frame(df: pd.DataFrame) -> Skills:
 
     t = df["t"].to_numpy(np.float64)
     return Skills(
-        x=grid("x"), y=grid("y"), heading=grid("heading"), v=grid("v"), s=grid("s"),
+        x=grid("x"),
+        y=grid("y"),
+        heading=grid("heading"),
+        v=grid("v"),
+        s=grid("s"),
         source_traj=df["source_traj"].to_numpy()[::m],
         source_step=df["source_step"].to_numpy()[::m],
         dt_s=float(t[1] - t[0]) if m > 1 else 0.1,
-    )  # fmt: skip
+    )

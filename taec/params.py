@@ -29,6 +29,11 @@ __all__ = [
     "LibraryParams",
     "VaeLossWeights",
     "VaeParams",
+    "HighwayParams",
+    "ExitRouteParams",
+    "ScenarioParams",
+    "RewardParams",
+    "BevParams",
     "Params",
     "ParamsError",
     "load_params",
@@ -273,6 +278,108 @@ class VaeParams(_FloatsAccepted):
         return d
 
 
+class HighwayParams(_FloatsAccepted):
+    """highway-v0: reach a point ``route_length_m`` ahead along the road."""
+
+    duration_s: float = Field(30.0, gt=0)
+    """Time limit [s]."""
+    route_length_m: float = Field(250.0, gt=0)
+    """Distance to the destination along the road [m]."""
+    lanes: int = Field(4, ge=1, le=8)
+    speed_limit_mps: float = Field(18.0, gt=0)
+    """Road speed limit [m/s]; highway-env spawns traffic at 0.7-0.8 of it."""
+    ego_speed_mps: float = Field(10.0, ge=0)
+    """Ego speed at spawn [m/s]."""
+
+
+class ExitRouteParams(_FloatsAccepted):
+    """A scenario whose destination is a named exit node, some metres into its lane."""
+
+    duration_s: float = Field(20.0, gt=0)
+    """Time limit [s]."""
+    exit: str
+    """Destination node of the highway-env road network."""
+    exit_distance_m: float = Field(20.0, gt=0)
+    """How far into the exit lane the destination lies [m]."""
+    ego_speed_mps: float = Field(8.0, ge=0)
+    """Ego speed at spawn [m/s]."""
+
+
+_SCENARIO_NAMES = ("highway", "roundabout", "intersection")
+
+
+class ScenarioParams(_FloatsAccepted):
+    """The three tasks, their traffic and their destinations."""
+
+    names: list[str] = Field(default_factory=lambda: list(_SCENARIO_NAMES), min_length=1)
+    """Scenarios the pipeline runs (a DVC matrix)."""
+    preview_episodes: int = Field(10, ge=1)
+    """Episodes of the scripted route follower in the ``scenario`` stage."""
+
+    traffic_density: float = Field(0.3, ge=0.0, le=1.0)
+    """Traffic level; 0.3 gives each scenario highway-env's own default traffic and the
+    other values scale it linearly (see taec.envs.scenarios for the mapping)."""
+    goal_tolerance_m: float = Field(1.0, ge=0.0)
+    """Success when progress >= route length - tolerance [m]."""
+    highway: HighwayParams = Field(default_factory=HighwayParams)
+    roundabout: ExitRouteParams = Field(
+        default_factory=lambda: ExitRouteParams(exit="nxs", duration_s=20.0)
+    )
+    intersection: ExitRouteParams = Field(
+        default_factory=lambda: ExitRouteParams(exit="o1", duration_s=20.0, exit_distance_m=25.0)
+    )
+
+    @field_validator("names")
+    @classmethod
+    def _names(cls, ns: list[str]) -> list[str]:
+        for i, n in enumerate(ns):
+            if n not in _SCENARIO_NAMES:
+                raise ParamsError(
+                    f"got {n!r}; accepted: {', '.join(_SCENARIO_NAMES)}", key=f"[{i}]"
+                )
+        if len(set(ns)) != len(ns):
+            raise ParamsError("must not repeat a scenario")
+        return ns
+
+
+class RewardParams(_FloatsAccepted):
+    """Per-step reward weights (paper: c1 driving, c2 speed, c3 termination, c4 jerk).
+
+    Defaults follow the authors' dense reward "used in TaEcRL" (REFERENCE §2).
+    """
+
+    driving: float = 0.2
+    """c1, per metre of route progress times the lateral factor."""
+    speed: float = 0.05
+    """c2, times v / v_max."""
+    low_speed: float = -0.04
+    """Added while v < ``low_speed_mps``."""
+    low_speed_mps: float = Field(4.0, ge=0)
+    heading: float = -0.15
+    """Times |heading error to the current lane| [rad]."""
+    jerk_bonus: float = 0.03
+    """c4 part 1: a constant bonus every step..."""
+    jerk: float = -0.6
+    """c4 part 2: ...plus this times tanh(|jerk| / jerk_scale_mps3)."""
+    jerk_scale_mps3: float = Field(100.0, gt=0)
+    success: float = 10.0
+    """c3 on success."""
+    crash: float = -4.0
+    off_road: float = -5.0
+    timeout: float = -5.0
+    terminal_replaces_step: bool = True
+    """On the last step, the termination value replaces the dense terms (as the authors do)."""
+
+
+class BevParams(_FloatsAccepted):
+    """Bird's-eye-view observation (paper: 200 x 200 px at 0.25 m/px)."""
+
+    size_px: int = Field(64, ge=8, le=512)
+    m_per_px: float = Field(0.8, gt=0)
+    ego_history: int = Field(10, ge=0)
+    """Past ego positions drawn in channel 2."""
+
+
 class Params(_Strict):
     """Everything in params.yaml."""
 
@@ -283,6 +390,9 @@ class Params(_Strict):
     speed_profile: SpeedProfileParams
     library: LibraryParams
     vae: VaeParams = Field(default_factory=VaeParams)
+    scenarios: ScenarioParams = Field(default_factory=ScenarioParams)
+    reward: RewardParams = Field(default_factory=RewardParams)
+    bev: BevParams = Field(default_factory=BevParams)
 
     @model_validator(mode="after")
     def _cross(self) -> Self:

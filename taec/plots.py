@@ -129,8 +129,9 @@ def plot_endpoint_occupancy(
         (f"all windows ({len(before)})", f"kept skills ({len(after)})"),
         strict=True,
     ):
-        h, _, _, im = ax.hist2d(pts[:, 0], pts[:, 1], bins=(bx, by), cmap="magma", cmin=1,
-                                norm=LogNorm())  # fmt: skip
+        h, _, _, im = ax.hist2d(
+            pts[:, 0], pts[:, 1], bins=(bx, by), cmap="magma", cmin=1, norm=LogNorm()
+        )
         ax.set_title(f"T = {horizon} end points, {title}")
         ax.set_xlabel("x_T [m]")
         ax.set_ylabel("y_T [m]")

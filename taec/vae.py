@@ -42,8 +42,13 @@ class VaeConfig:
     @classmethod
     def from_params(cls, params: Params, horizon: int, latent_dim: int) -> VaeConfig:
         """The config for one (T, z) cell of ``params``."""
-        return cls(horizon, latent_dim, params.vae.hidden, params.vae.embed,
-                   Bicycle.from_params(params.vehicle))  # fmt: skip
+        return cls(
+            horizon,
+            latent_dim,
+            params.vae.hidden,
+            params.vae.embed,
+            Bicycle.from_params(params.vehicle),
+        )
 
     @property
     def position_scale_m(self) -> float:
@@ -136,8 +141,10 @@ class SkillVAE(nn.Module):
             return cache[1]
         e = self.config.embed
         c = self.config
-        scale = torch.tensor([c.position_scale_m, c.position_scale_m, 1.0,
-                              c.bicycle.speed_max_mps], device=self.head.weight.device)  # fmt: skip
+        scale = torch.tensor(
+            [c.position_scale_m, c.position_scale_m, 1.0, c.bicycle.speed_max_mps],
+            device=self.head.weight.device,
+        )
         w_s, w_z = self.cell.weight_ih[:, :e], self.cell.weight_ih[:, e:]
         with torch.no_grad():
             fused = {
@@ -247,10 +254,17 @@ def vae_loss(
     fde = torch.sqrt(d2[:, -1] + 1e-12).mean()
     mu, logvar = out["mu"], out["logvar"]
     kl = (0.5 * (mu**2 + logvar.exp() - 1.0 - logvar)).sum(-1).mean()
-    loss = (w.position * pos + w.speed * spd + w.heading * hdg + w.final_position * fde
-            + beta_kl * kl)  # fmt: skip
-    terms = {"loss": loss.item(), "position_mse": pos.item(), "speed_mse": spd.item(),
-             "heading_mse": hdg.item(), "fde": fde.item(), "kl": kl.item()}  # fmt: skip
+    loss = (
+        w.position * pos + w.speed * spd + w.heading * hdg + w.final_position * fde + beta_kl * kl
+    )
+    terms = {
+        "loss": loss.item(),
+        "position_mse": pos.item(),
+        "speed_mse": spd.item(),
+        "heading_mse": hdg.item(),
+        "fde": fde.item(),
+        "kl": kl.item(),
+    }
     return loss, terms
 
 

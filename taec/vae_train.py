@@ -113,8 +113,13 @@ def train_vae(
             elapsed = blob["elapsed_s"]
 
     n = train.shape[0]
-    bar = tqdm(total=vp.epochs, initial=start_epoch, desc=f"vae T{config.horizon} "
-               f"z{config.latent_dim}", unit="epoch", disable=not progress)  # fmt: skip
+    bar = tqdm(
+        total=vp.epochs,
+        initial=start_epoch,
+        desc=f"vae T{config.horizon} z{config.latent_dim}",
+        unit="epoch",
+        disable=not progress,
+    )
     t0 = time.perf_counter() - elapsed
     for epoch in range(start_epoch, vp.epochs):
         model.train()
@@ -134,9 +139,20 @@ def train_vae(
             batches += 1
         sched.step()
         val_m = reconstruction_errors(model, val)
-        row = {"epoch": epoch + 1, **{f"train_{k}": v / batches for k, v in sums.items()},
-               **{k: val_m[k] for k in ("val_ade_m", "val_fde_m", "val_heading_err_rad",
-                                        "val_speed_err_mps", "val_kl")}}  # fmt: skip
+        row = {
+            "epoch": epoch + 1,
+            **{f"train_{k}": v / batches for k, v in sums.items()},
+            **{
+                k: val_m[k]
+                for k in (
+                    "val_ade_m",
+                    "val_fde_m",
+                    "val_heading_err_rad",
+                    "val_speed_err_mps",
+                    "val_kl",
+                )
+            },
+        }
         curves.append(row)
         bar.set_postfix(ade=f"{val_m['val_ade_m']:.3f}", fde=f"{val_m['val_fde_m']:.3f}")
         bar.update()
@@ -144,13 +160,19 @@ def train_vae(
         if checkpoint is not None and (done % vp.checkpoint_every == 0 or done == vp.epochs):
             with atomic_path(checkpoint) as tmp:
                 torch.save(
-                    {"fingerprint": fp, "model": model.state_dict(),
-                     "optimizer": opt.state_dict(), "scheduler": sched.state_dict(),
-                     "generator": gen.get_state(),
-                     "torch_rng": torch.get_rng_state(), "curves": curves, "epoch": done,
-                     "elapsed_s": time.perf_counter() - t0},
+                    {
+                        "fingerprint": fp,
+                        "model": model.state_dict(),
+                        "optimizer": opt.state_dict(),
+                        "scheduler": sched.state_dict(),
+                        "generator": gen.get_state(),
+                        "torch_rng": torch.get_rng_state(),
+                        "curves": curves,
+                        "epoch": done,
+                        "elapsed_s": time.perf_counter() - t0,
+                    },
                     tmp,
-                )  # fmt: skip
+                )
     bar.close()
     metrics: dict[str, Any] = dict(reconstruction_errors(model, val))
     metrics.update(

@@ -45,6 +45,7 @@ TINY: dict[str, Any] = {
         "batch_size": 256,
         "device": "cpu",
     },
+    "scenarios": {"names": ["roundabout"], "preview_episodes": 1},
 }
 
 

@@ -19,8 +19,10 @@ def test_some_trajectories_are_kept_and_counts_add_up(raw) -> None:  # type: ign
     s = raw.summary
     pairs = s["pairs"]
     assert raw.n == pairs["kept"] > 100
-    dropped = sum(pairs[k] for k in ("beyond_path_end", "short_of_path", "steering_limit",
-                                     "lateral_accel_limit"))  # fmt: skip
+    dropped = sum(
+        pairs[k]
+        for k in ("beyond_path_end", "short_of_path", "steering_limit", "lateral_accel_limit")
+    )
     assert pairs["total"] == dropped + pairs["kept"]
     assert s["pairs"]["total"] == s["end_nodes"]["kept"] * s["profiles"]["kept"]
     en = s["end_nodes"]

@@ -9,9 +9,11 @@ from taec import lattice
 
 def _grid() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     gx, gy, gh = np.meshgrid(
-        np.linspace(4, 64, 16), np.linspace(-16, 16, 17), np.deg2rad(np.linspace(-90, 90, 13)),
+        np.linspace(4, 64, 16),
+        np.linspace(-16, 16, 17),
+        np.deg2rad(np.linspace(-90, 90, 13)),
         indexing="ij",
-    )  # fmt: skip
+    )
     return gx.ravel(), gy.ravel(), gh.ravel()
 
 
@@ -94,8 +96,9 @@ def test_batched_equals_one_at_a_time() -> None:
 
 
 def test_path_table_matches_independent_integration() -> None:
-    sol = lattice.solve_spirals(np.array([12.0, 30.0]), np.array([6.0, -4.0]),
-                                np.deg2rad([60.0, -10.0]))  # fmt: skip
+    sol = lattice.solve_spirals(
+        np.array([12.0, 30.0]), np.array([6.0, -4.0]), np.deg2rad([60.0, -10.0])
+    )
     table = lattice.build_path_table(sol, cg_to_rear_m=2.5)
     frac = np.array([0.13, 0.5, 0.77, 1.0])
     for i in range(2):

@@ -66,8 +66,13 @@ def test_outputs_exist_with_contract_columns(repo: Path) -> None:
         for z in TINY["vae"]["latent_dims"]:
             vae = repo / f"data/vae/T{t}_z{z}"
             m = json.loads((vae / "metrics.json").read_text())
-            assert {"val_ade_m", "val_fde_m", "val_heading_err_rad", "val_speed_err_mps",
-                    "val_kl"} <= set(m)  # fmt: skip
+            assert {
+                "val_ade_m",
+                "val_fde_m",
+                "val_heading_err_rad",
+                "val_speed_err_mps",
+                "val_kl",
+            } <= set(m)
             assert m["epochs"] == TINY["vae"]["epochs"]
             curves = pd.read_csv(vae / "curves.csv")
             assert list(curves["epoch"]) == list(range(1, TINY["vae"]["epochs"] + 1))
@@ -85,8 +90,11 @@ def test_same_params_give_the_same_library_bytes(repo: Path) -> None:
     files = [repo / "data/raw/trajectories.parquet"] + [
         repo / f"data/library/T{t}/skills.parquet" for t in TINY["library"]["horizons"]
     ]
-    metrics = [repo / f"data/vae/T{t}_z{z}/metrics.json" for t in TINY["library"]["horizons"]
-               for z in TINY["vae"]["latent_dims"]]  # fmt: skip
+    metrics = [
+        repo / f"data/vae/T{t}_z{z}/metrics.json"
+        for t in TINY["library"]["horizons"]
+        for z in TINY["vae"]["latent_dims"]
+    ]
     before = [_sha(f) for f in files + metrics]
     _run([sys.executable, "-m", "dvc", "repro", "--force", "--quiet"], repo)
     assert [_sha(f) for f in files + metrics] == before
@@ -96,14 +104,19 @@ def test_bad_params_under_dvc_lose_nothing(repo: Path) -> None:
     outs = [repo / "data/raw/trajectories.parquet", repo / "data/library/T10/skills.parquet"]
     before = [_sha(f) for f in outs]
     good = (repo / "params.yaml").read_text()
-    bad = dict(TINY, lattice=dict(TINY["lattice"], lateral_m={"min": 1.0, "max": -1.0,
-                                                               "count": 3}))  # fmt: skip
+    bad = dict(TINY, lattice=dict(TINY["lattice"], lateral_m={"min": 1.0, "max": -1.0, "count": 3}))
     write_params(repo / "params.yaml", bad)
     try:
         bindir = str(Path(sys.executable).parent)
         env = dict(os.environ, PATH=bindir + os.pathsep + os.environ["PATH"])
-        r = subprocess.run([sys.executable, "-m", "dvc", "repro"], cwd=repo, env=env,
-                           capture_output=True, text=True, timeout=600)  # fmt: skip
+        r = subprocess.run(
+            [sys.executable, "-m", "dvc", "repro"],
+            cwd=repo,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
         assert r.returncode != 0
         assert "lattice.lateral_m" in r.stdout + r.stderr
         assert [_sha(f) for f in outs] == before

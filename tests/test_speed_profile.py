@@ -8,8 +8,9 @@ from taec import speed_profile as spf
 
 
 def _profiles() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    v0, a0, ve = spf.profile_grid(np.linspace(0, 15, 7), np.array([-2.0, 0.0, 2.0]),
-                                  np.linspace(0, 15, 7))  # fmt: skip
+    v0, a0, ve = spf.profile_grid(
+        np.linspace(0, 15, 7), np.array([-2.0, 0.0, 2.0]), np.linspace(0, 15, 7)
+    )
     return v0, a0, ve, spf.fit_cubic(v0, a0, ve, 4.0)
 
 

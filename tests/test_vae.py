@@ -67,8 +67,9 @@ def test_decoded_skills_respect_the_limits_and_replay_exactly(params) -> None:  
     assert states[..., 3].min() >= -1e-4
     assert states[..., 3].max() <= veh.speed_max_mps + 1e-4
     # highway-env's clip rules never fire, so replaying the controls gives the states.
-    replay = rollout_np(states[:, 0].double().numpy(), controls.double().numpy(),
-                        model.config.bicycle)  # fmt: skip
+    replay = rollout_np(
+        states[:, 0].double().numpy(), controls.double().numpy(), model.config.bicycle
+    )
     np.testing.assert_allclose(replay, states.double().numpy(), atol=2e-4)
     assert controls.shape == (4096, 10, 2) and states.shape == (4096, 11, 4)
 
@@ -108,15 +109,21 @@ def test_killed_training_resumes_from_its_checkpoint(params, skills, tmp_path: P
 
     # Uninterrupted reference.
     ref_out = tmp_path / "ref"
-    subprocess.run(_stage([*common, "--out", str(ref_out), "--checkpoint",
-                           str(tmp_path / "ref.pt")]),
-                   cwd=REPO, env=env, check=True, capture_output=True, timeout=600)  # fmt: skip
+    subprocess.run(
+        _stage([*common, "--out", str(ref_out), "--checkpoint", str(tmp_path / "ref.pt")]),
+        cwd=REPO,
+        env=env,
+        check=True,
+        capture_output=True,
+        timeout=600,
+    )
 
     # Killed after its first checkpoint, then run again.
     out, ckpt = tmp_path / "out", tmp_path / "ckpt.pt"
     args = _stage([*common, "--out", str(out), "--checkpoint", str(ckpt)])
-    proc = subprocess.Popen(args, cwd=REPO, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)  # fmt: skip
+    proc = subprocess.Popen(
+        args, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     deadline = time.time() + 300
     while not ckpt.exists() and time.time() < deadline and proc.poll() is None:
         time.sleep(0.01)
@@ -124,8 +131,7 @@ def test_killed_training_resumes_from_its_checkpoint(params, skills, tmp_path: P
     proc.wait()
     assert ckpt.exists(), "no checkpoint was written before the kill"
     assert not out.exists(), "a killed run must not leave outputs"
-    done = subprocess.run(args, cwd=REPO, env=env, capture_output=True, text=True,
-                          timeout=600)  # fmt: skip
+    done = subprocess.run(args, cwd=REPO, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     resumed = int(done.stdout.split("resumed from the checkpoint at epoch ")[1].split()[0])
     assert 1 <= resumed < 8

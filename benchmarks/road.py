@@ -1,0 +1,128 @@
+"""Benchmark: env.step/s of stock highway-env vs ``use_fast_road``, same run.
+
+For highway-v0, roundabout-v1 and intersection-v2 (each in its own subprocess:
+IntersectionEnv edits IDMVehicle class attributes process-wide), a stock env and a fast
+env, both ``"observation": {"type": "Kinematics"}``, ContinuousAction with speed range
+[0, 15] m/s, simulation = policy = 10 Hz and the scenario's default traffic, are reset
+with the same seeds and stepped in lockstep with the same random actions (normalised
+acceleration in [-0.3, 0.6], steering in [-0.05, 0.05]); resets are not timed. Prints
+env.step/s, the simulation's own ms per step (``_simulate``) and the fast/stock ratios.
+
+    python benchmarks/road.py             # all three, one subprocess each
+    python benchmarks/road.py highway-v0  # one scenario, in this process
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+import types
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIOS = {"highway-v0": 300, "roundabout-v1": 600, "intersection-v2": 400}  # timed steps
+
+
+def _make(scenario: str) -> Any:
+    import gymnasium as gym
+    import highway_env  # noqa: F401
+    from highway_env.envs.roundabout_env import ConnectedLaneRoundaboutEnv
+
+    config = {
+        "action": {"type": "ContinuousAction", "speed_range": [0.0, 15.0]},
+        "observation": {"type": "Kinematics"},
+        "simulation_frequency": 10,
+        "policy_frequency": 10,
+    }
+    if scenario == "roundabout-v1":
+        # roundabout's _rewards tests `action in [0, 2]` on an array (highway-env bug)
+        class SafeRoundabout(ConnectedLaneRoundaboutEnv):
+            def _rewards(self, action: Any) -> dict[str, float]:
+                return {
+                    "collision_reward": self.vehicle.crashed,
+                    "high_speed_reward": 0.0,
+                    "lane_change_reward": 0.0,
+                    "on_road_reward": self.vehicle.on_road,
+                }
+
+        gym.register("BenchSafeRoundabout-v1", entry_point=SafeRoundabout)
+        return gym.make("BenchSafeRoundabout-v1", config=config)
+    return gym.make(scenario, config=config)
+
+
+def _time_simulate(env: Any) -> list[float]:
+    """Wrap the env instance's ``_simulate`` to accumulate its wall time [s]; returns the box."""
+    u = env.unwrapped
+    box = [0.0]
+    orig = u._simulate
+
+    def timed(self: Any, action: Any = None) -> None:
+        t0 = time.perf_counter()
+        orig(action)
+        box[0] += time.perf_counter() - t0
+
+    u._simulate = types.MethodType(timed, u)
+    return box
+
+
+def bench(scenario: str, steps: int) -> str:
+    """Lockstep stock/fast run of ``scenario``; returns the result line."""
+    import numpy as np
+
+    from taec.envs.fast_road import use_fast_road
+
+    stock, fast = _make(scenario), _make(scenario)
+    use_fast_road(fast)
+    sim = {"stock": _time_simulate(stock), "fast": _time_simulate(fast)}
+    envs = {"stock": stock, "fast": fast}
+    wall = {"stock": 0.0, "fast": 0.0}
+    rng = np.random.default_rng(0)
+    seed = 0
+    for env in envs.values():
+        env.reset(seed=seed)
+    for _ in range(steps):
+        action = np.array([rng.uniform(-0.3, 0.6), rng.uniform(-0.05, 0.05)])
+        done = False
+        for name, env in envs.items():
+            t0 = time.perf_counter()
+            _, _, terminated, truncated, _ = env.step(action)
+            wall[name] += time.perf_counter() - t0
+            done = terminated or truncated  # identical in both envs
+        if done:
+            seed += 1
+            for env in envs.values():
+                env.reset(seed=seed)
+    sps = {k: steps / v for k, v in wall.items()}
+    ms = {k: 1e3 * v[0] / steps for k, v in sim.items()}
+    return (
+        f"{scenario:16s} stock {sps['stock']:6.1f} step/s (sim {ms['stock']:5.2f} ms)   "
+        f"fast {sps['fast']:6.1f} step/s (sim {ms['fast']:5.2f} ms)   "
+        f"env x{sps['fast'] / sps['stock']:4.2f}   sim x{ms['stock'] / ms['fast']:4.2f}"
+        f"   ({steps} steps, {seed} resets)"
+    )
+
+
+def main() -> None:
+    """Run each scenario in its own subprocess and print the result lines."""
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    for scenario in SCENARIOS:
+        proc = subprocess.run(
+            [sys.executable, str(Path(__file__).resolve()), scenario],
+            cwd=REPO,
+            env=env,
+            capture_output=True,
+            text=True,
+        )
+        out = proc.stdout.strip() or proc.stderr.strip()
+        print(out.splitlines()[-1] if out else f"{scenario}: no output", flush=True)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1:
+        name = sys.argv[1]
+        print(bench(name, SCENARIOS[name]))
+    else:
+        main()

@@ -1,0 +1,47 @@
+"""DVC stage ``scenario@NAME``: a scenario's reference figures -> ``data/scenarios/NAME/``.
+
+Writes ``bev_channels.png`` (the five observation channels of one step) and
+``summary.json`` (route length, time limit, traffic settings, and how a scripted
+pure-pursuit route follower fares: success rate, completion, return, terminations).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from taec.envs.preview import scripted_driver_stats
+from taec.envs.scenarios import make_scenario
+from taec.io import staged_dir, write_json
+from taec.params import load_params_or_exit
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the stage for one scenario; returns the exit code (2 for invalid params)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--name", required=True)
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--out", default=None, type=Path, help="default: data/scenarios/NAME")
+    args = ap.parse_args(argv)
+    params = load_params_or_exit(args.params)
+    if args.name not in params.scenarios.names:
+        print(f"error: --name {args.name!r} is not in scenarios.names {params.scenarios.names}")
+        return 2
+    out = args.out or Path(f"data/scenarios/{args.name}")
+    env = make_scenario(args.name, params)
+    with staged_dir(out) as tmp:
+        summary = scripted_driver_stats(
+            env, params.scenarios.preview_episodes, tmp / "bev_channels.png"
+        )
+        write_json(summary, tmp / "summary.json")
+    env.close()
+    d = summary["scripted_driver"]
+    print(
+        f"scenario {args.name}: scripted driver success {d['success_rate']:.0%}, completion "
+        f"{d['road_completion']:.2f}, {summary['env_steps_per_s']:.0f} env steps/s -> {out}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

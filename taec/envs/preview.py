@@ -1,0 +1,97 @@
+"""A scenario's reference figures: BEV channel PNGs and scripted-driver statistics."""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from taec.envs.scenarios import ScenarioEnv, _inner_config
+from taec.envs.scripted import pure_pursuit_action
+from taec.plots import plt, save_figure
+
+__all__ = ["plot_bev_channels", "scripted_driver_stats"]
+
+CHANNELS = ("road (100) + route (255)", "ego history", "vehicles t", "vehicles t-1", "vehicles t-2")
+
+TARGET_SPEED_MPS = {"highway": 11.0, "roundabout": 7.0, "intersection": 7.0}
+"""Cruise speed of the scripted driver per scenario [m/s]."""
+
+
+def plot_bev_channels(bev: np.ndarray, title: str, final: str | Path) -> None:
+    """The five channels of one observation ``(5, H, W)`` uint8, side by side, as PNG."""
+    fig, axes = plt.subplots(1, 5, figsize=(16, 3.6))
+    for k, ax in enumerate(axes):
+        ax.imshow(bev[k], cmap="gray", vmin=0, vmax=255, interpolation="nearest")
+        ax.set_title(f"{k + 1}: {CHANNELS[k]}", fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        h, w = bev.shape[1:]
+        ax.plot([w / 2 - 0.5], [h / 2 - 0.5], "r^", ms=5)  # the ego, facing up
+    fig.suptitle(title)
+    fig.tight_layout()
+    save_figure(fig, final)
+
+
+def scripted_driver_stats(
+    env: ScenarioEnv, episodes: int, png: str | Path, preview_step: int = 30
+) -> dict[str, Any]:
+    """Run the pure-pursuit route follower for ``episodes`` seeds (0..n-1).
+
+    Saves the BEV of episode 0 at ``preview_step`` to ``png`` and returns the route,
+    duration, traffic settings and the driver's outcomes: success rate, mean
+    completion, mean return, termination counts and env steps per second.
+    """
+    speed = TARGET_SPEED_MPS[env.name]
+    results = []
+    n_steps, t0 = 0, time.perf_counter()
+    for seed in tqdm(range(episodes), desc=f"scripted {env.name}", unit="episode"):
+        obs, info = env.reset(seed=seed)
+        ret = 0.0
+        while True:
+            obs, r, term, trunc, info = env.step(pure_pursuit_action(env, speed))
+            ret += r
+            n_steps += 1
+            if seed == 0 and info["steps"] == preview_step:
+                plot_bev_channels(
+                    obs["bev"],
+                    f"{env.name}, seed 0, step {preview_step} "
+                    f"({env.bev_spec.size_px} px at {env.bev_spec.m_per_px} m/px)",
+                    png,
+                )
+            if term or trunc:
+                break
+        results.append((info["termination"], info["road_completion"], ret, info["route_length_m"]))
+    elapsed = time.perf_counter() - t0
+    cfg = _inner_config(env.name, env.params)
+    return {
+        "scenario": env.name,
+        "route_length_m": [round(r[3], 2) for r in results],
+        "max_steps": env.max_steps,
+        "traffic": {
+            k: v
+            for k, v in cfg.items()
+            if k
+            in (
+                "vehicles_count",
+                "vehicles_density",
+                "initial_vehicle_count",
+                "spawn_probability",
+                "lanes_count",
+            )
+        },
+        "traffic_density": env.params.scenarios.traffic_density,
+        "scripted_driver": {
+            "target_speed_mps": speed,
+            "episodes": episodes,
+            "success_rate": float(np.mean([r[0] == "success" for r in results])),
+            "road_completion": float(np.mean([r[1] for r in results])),
+            "mean_return": float(np.mean([r[2] for r in results])),
+            "terminations": dict(Counter(r[0] for r in results)),
+        },
+        "env_steps_per_s": n_steps / elapsed,
+    }

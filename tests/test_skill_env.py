@@ -1,0 +1,111 @@
+"""Skill execution: decoded controls run exactly; rewards sum; skills stop at episode end."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from taec.envs.scenarios import make_scenario
+from taec.methods.skill_env import ActionRepeatWrapper, LatentSkillWrapper
+from taec.params import Params, load_params
+from taec.vae import SkillVAE, VaeConfig
+from tests.conftest import REPO
+
+
+def _params(duration_s: float = 30.0) -> Params:
+    p = load_params(REPO / "params.yaml")
+    hw = p.scenarios.highway.model_copy(update={"duration_s": duration_s})
+    sc = p.scenarios.model_copy(update={"traffic_density": 0.0, "highway": hw})
+    return p.model_copy(update={"scenarios": sc})
+
+
+def _vae(p: Params) -> SkillVAE:
+    trained = REPO / "data/vae/T10_z5/model.pt"
+    if trained.exists():
+        return SkillVAE.load(trained)
+    torch.manual_seed(0)
+    return SkillVAE(VaeConfig.from_params(p, 10, 5)).eval()
+
+
+class _Recorder:
+    """Wraps ScenarioEnv.step to record the ego's world state and rewards per step."""
+
+    def __init__(self, env) -> None:  # type: ignore[no-untyped-def]
+        self.env, self.states, self.rewards = env, [], []
+        self._step = env.step
+        env.step = self.step
+
+    def step(self, action):  # type: ignore[no-untyped-def]
+        out = self._step(action)
+        ego = self.env.ego
+        self.states.append([*ego.position, ego.heading, ego.speed])
+        self.rewards.append(out[1])
+        return out
+
+
+@pytest.fixture(scope="module")
+def env():  # type: ignore[no-untyped-def]
+    e = make_scenario("highway", _params())
+    yield e
+    e.close()
+
+
+def test_ego_follows_the_decoded_trajectory(env) -> None:  # type: ignore[no-untyped-def]
+    p = _params()
+    w = LatentSkillWrapper(env, _vae(p), latent_box=2.0)
+    rec = _Recorder(env)
+    w.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        rec.states.clear()
+        _, _, term, trunc, info = w.step(rng.uniform(-0.5, 0.5, 5).astype(np.float32))
+        plan = info["skill_plan_world"]
+        got = np.array(rec.states)
+        assert info["skill_steps"] == 10 == len(got)
+        np.testing.assert_allclose(got[:, :2], plan[1:, :2], atol=2e-3)
+        np.testing.assert_allclose(got[:, 2], plan[1:, 2], atol=2e-4)
+        np.testing.assert_allclose(got[:, 3], plan[1:, 3], atol=2e-4)
+        assert not (term or trunc)
+
+
+def test_rewards_are_summed_over_the_skill(env) -> None:  # type: ignore[no-untyped-def]
+    w = LatentSkillWrapper(env, _vae(_params()), latent_box=2.0)
+    rec = _Recorder(env)
+    w.reset(seed=1)
+    rec.rewards.clear()
+    _, r, *_, info = w.step(np.zeros(5, dtype=np.float32))
+    assert r == pytest.approx(sum(rec.rewards))
+    assert sum(info["skill_reward_terms"].values()) == pytest.approx(r)
+
+
+def test_skill_stops_when_the_episode_ends_inside_it() -> None:
+    p = _params(duration_s=0.5)  # 5 steps: the first skill of 10 steps times out at 5
+    e = make_scenario("highway", p)
+    w = LatentSkillWrapper(e, _vae(p), latent_box=2.0)
+    w.reset(seed=0)
+    _, _, term, trunc, info = w.step(np.zeros(5, dtype=np.float32))
+    assert trunc and not term and info["termination"] == "timeout"
+    assert info["skill_steps"] == 5
+    e.close()
+
+
+def test_flat_taec_runs_one_control_and_repeat_holds_t(env) -> None:  # type: ignore[no-untyped-def]
+    flat = LatentSkillWrapper(env, _vae(_params()), latent_box=2.0, execute_steps=1)
+    flat.reset(seed=0)
+    assert flat.step(np.zeros(5, dtype=np.float32))[-1]["skill_steps"] == 1
+    rep = ActionRepeatWrapper(env, 10)
+    rec = _Recorder(env)
+    rep.reset(seed=0)
+    rec.states.clear()
+    _, _, _, _, info = rep.step(np.array([0.2, 0.01], dtype=np.float32))
+    assert info["skill_steps"] == 10 == len(rec.states)
+    assert env.ego.action["steering"] == pytest.approx(0.01 * np.pi / 4)
+
+
+def test_latent_action_space(env) -> None:  # type: ignore[no-untyped-def]
+    w = LatentSkillWrapper(env, _vae(_params()), latent_box=2.0)
+    assert w.action_space.shape == (5,)
+    assert Path(REPO).exists()
