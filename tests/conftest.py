@@ -46,6 +46,8 @@ TINY: dict[str, Any] = {
         "device": "cpu",
     },
     "scenarios": {"names": ["roundabout"], "preview_episodes": 1},
+    "reward": {"success": 10.0},
+    "bev": {"size_px": 64, "m_per_px": 0.8},
 }
 
 

@@ -81,6 +81,15 @@ def test_outputs_exist_with_contract_columns(repo: Path) -> None:
             assert not (repo / f"data/checkpoints/vae/T{t}_z{z}.pt").exists()
 
 
+def test_scenario_stage_outputs(repo: Path) -> None:
+    for name in TINY["scenarios"]["names"]:
+        out = repo / f"data/scenarios/{name}"
+        assert (out / "bev_channels.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        s = json.loads((out / "summary.json").read_text())
+        assert s["scenario"] == name and s["scripted_driver"]["episodes"] == 1
+        assert 0.0 <= s["scripted_driver"]["road_completion"] <= 1.0
+
+
 def test_pipeline_is_up_to_date_after_repro(repo: Path) -> None:
     r = _run([sys.executable, "-m", "dvc", "status"], repo)
     assert "changed" not in r.stdout, r.stdout
