@@ -27,9 +27,9 @@ SCENARIOS = {"highway-v0": 300, "roundabout-v1": 600, "intersection-v2": 400}  #
 
 
 def _make(scenario: str) -> Any:
-    import gymnasium as gym
     import highway_env  # noqa: F401
-    from highway_env.envs.roundabout_env import ConnectedLaneRoundaboutEnv
+
+    from taec.envs.scenarios import stock_env
 
     config = {
         "action": {"type": "ContinuousAction", "speed_range": [0.0, 15.0]},
@@ -37,20 +37,7 @@ def _make(scenario: str) -> Any:
         "simulation_frequency": 10,
         "policy_frequency": 10,
     }
-    if scenario == "roundabout-v1":
-        # roundabout's _rewards tests `action in [0, 2]` on an array (highway-env bug)
-        class SafeRoundabout(ConnectedLaneRoundaboutEnv):
-            def _rewards(self, action: Any) -> dict[str, float]:
-                return {
-                    "collision_reward": self.vehicle.crashed,
-                    "high_speed_reward": 0.0,
-                    "lane_change_reward": 0.0,
-                    "on_road_reward": self.vehicle.on_road,
-                }
-
-        gym.register("BenchSafeRoundabout-v1", entry_point=SafeRoundabout)
-        return gym.make("BenchSafeRoundabout-v1", config=config)
-    return gym.make(scenario, config=config)
+    return stock_env(scenario, config)
 
 
 def _time_simulate(env: Any) -> list[float]:

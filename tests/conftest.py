@@ -10,11 +10,16 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import torch
 import yaml
 
 from taec.params import Params
 
 REPO = Path(__file__).resolve().parents[1]
+
+# In-process tests train tiny models: one intra-op thread is faster for them and does not
+# oversubscribe the 2-core machine when a test also runs a stage in a subprocess.
+torch.set_num_threads(1)
 
 TINY: dict[str, Any] = {
     "seed": 0,

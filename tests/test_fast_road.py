@@ -30,28 +30,11 @@ from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.kinematics import Vehicle
 
 from taec.envs.fast_road import FastRoad, FastRoadNetwork, make_road_fast, use_fast_road
+from taec.envs.scenarios import stock_env
 
 REPO = Path(__file__).resolve().parents[1]
 
 SCENARIOS = ("highway-v0", "roundabout-v1", "intersection-v2")
-_SAFE_ROUNDABOUT = "TaecTestSafeRoundabout-v1"
-
-
-class _SafeRoundabout(ConnectedLaneRoundaboutEnv):
-    """roundabout-v1 whose ``_rewards`` does not test ``action in [0, 2]`` on an array.
-
-    (highway-env bug with ContinuousAction; the reward does not touch the simulation.)
-    """
-
-    def _rewards(self, action: Any) -> dict[str, float]:
-        return {
-            "collision_reward": self.vehicle.crashed,
-            "high_speed_reward": 0.0,
-            "lane_change_reward": 0.0,
-            "on_road_reward": self.vehicle.on_road,
-        }
-
-
 _RAM_ACTION = {"type": "ContinuousAction", "speed_range": [0.0, 40.0]}
 
 
@@ -65,12 +48,8 @@ def _config() -> dict[str, Any]:
 
 
 def _make(scenario: str) -> gym.Env:
-    """A fresh env of ``scenario`` (roundabout through the local bug-fix subclass)."""
-    if scenario == "roundabout-v1":
-        if _SAFE_ROUNDABOUT not in gym.registry:
-            gym.register(_SAFE_ROUNDABOUT, entry_point=_SafeRoundabout)
-        return gym.make(_SAFE_ROUNDABOUT, config=_config())
-    return gym.make(scenario, config=_config())
+    """A fresh stock env of ``scenario`` (the roundabout with its one-line reward fix)."""
+    return stock_env(scenario, _config())
 
 
 def _road(env: gym.Env) -> Any:
