@@ -109,3 +109,17 @@ def test_latent_action_space(env) -> None:  # type: ignore[no-untyped-def]
     w = LatentSkillWrapper(env, _vae(_params()), latent_box=2.0)
     assert w.action_space.shape == (5,)
     assert Path(REPO).exists()
+
+
+def test_evaluation_rates_on_known_policies(env) -> None:  # type: ignore[no-untyped-def]
+    from taec.envs.scripted import brake_action, pure_pursuit_action
+    from taec.methods.evaluate import EVAL_SEED_OFFSET, eval_seeds, evaluate
+
+    seeds = eval_seeds(2)
+    assert seeds == [EVAL_SEED_OFFSET, EVAL_SEED_OFFSET + 1]
+    good = evaluate(env, lambda obs: pure_pursuit_action(env, 11.0), seeds)
+    assert good["success_rate"] == 1.0 and good["road_completion"] == 1.0
+    assert good["crash_rate"] == good["off_road_rate"] == good["timeout_rate"] == 0.0
+    stop = evaluate(env, lambda obs: brake_action(), seeds[:1])
+    assert stop["timeout_rate"] == 1.0 and stop["success_rate"] == 0.0
+    assert stop["mean_env_steps"] == env.max_steps

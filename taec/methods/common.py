@@ -16,11 +16,12 @@ class BevSpeedExtractor(BaseFeaturesExtractor):
     """A lean CNN over the BEV, concatenated with the normalised ego speed.
 
     Input: ``Dict(bev=(5, H, W) in [0, 1] after SB3's image scaling, speed=(1,) [m/s])``.
-    Three strided convolutions (32, 64, 64 channels; kernels 5, 3, 3; stride 2) with
-    ReLU, flattened into a linear layer of ``features_dim - 1`` units, then
-    ``speed / speed_scale`` appended: output ``(B, features_dim)``. About a third of the
-    multiply-adds of SB3's NatureCNN at 64 x 64, which is what sets learning speed on
-    a CPU (issue: >= 2x SB3's default iterations/s).
+    Three convolutions with ReLU — 16 channels, kernel 4, stride 4; 32, kernel 3,
+    stride 2; 32, kernel 3, stride 2 — flattened into a linear layer of
+    ``features_dim - 1`` units, then ``speed / speed_scale`` appended: output
+    ``(B, features_dim)``. At 64 x 64 that is about 0.8 M multiply-adds per image against
+    about 4.3 M for SB3's NatureCNN; the convolutions' backward pass is what sets
+    learning speed on a CPU.
 
     Args:
         observation_space: the scenario's Dict space.
@@ -36,11 +37,11 @@ class BevSpeedExtractor(BaseFeaturesExtractor):
         assert isinstance(bev, spaces.Box) and bev.shape is not None
         c = bev.shape[0]
         self.cnn = nn.Sequential(
-            nn.Conv2d(c, 32, kernel_size=5, stride=2, padding=2),
+            nn.Conv2d(c, 16, kernel_size=4, stride=4),
             nn.ReLU(),
-            nn.Conv2d(32, 64, kernel_size=3, stride=2, padding=1),
+            nn.Conv2d(16, 32, kernel_size=3, stride=2, padding=1),
             nn.ReLU(),
-            nn.Conv2d(64, 64, kernel_size=3, stride=2, padding=1),
+            nn.Conv2d(32, 32, kernel_size=3, stride=2, padding=1),
             nn.ReLU(),
             nn.Flatten(),
         )
