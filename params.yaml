@@ -101,3 +101,12 @@ bev:
   size_px: 64
   m_per_px: 0.8          # 51 m across (paper: 200 px x 0.25 m = 50 m)
   ego_history: 10
+
+# RL methods (paper Sec. III-C, IV): TaEc-RL and its baselines, on Stable-Baselines3.
+methods:
+  names: [taec, flat_taec, sac, sac_constant, ppo]
+  latent_box: 2.0        # SAC action [-1, 1]^d -> z in [-2, 2]^d
+  features_dim: 128      # BEV + speed encoder output
+  sac: {lr: 0.0003, gamma: 0.99, tau: 0.005, batch_size: 128, buffer_size: 100000,
+        learning_starts: 10000, initial_ent_coef: 0.2}
+  ppo: {lr: 0.0003, gamma: 0.99, n_steps: 2048, batch_size: 64, n_epochs: 10}

@@ -34,6 +34,9 @@ __all__ = [
     "ScenarioParams",
     "RewardParams",
     "BevParams",
+    "SacParams",
+    "PpoParams",
+    "MethodParams",
     "Params",
     "ParamsError",
     "load_params",
@@ -380,6 +383,57 @@ class BevParams(_FloatsAccepted):
     """Past ego positions drawn in channel 2."""
 
 
+_METHOD_NAMES = ("taec", "flat_taec", "sac", "sac_constant", "ppo")
+
+
+class SacParams(_FloatsAccepted):
+    """SAC hyperparameters (REFERENCE §2: the authors' paper-scale values)."""
+
+    lr: float = Field(3e-4, gt=0)
+    """Learning rate of actor, critic and entropy coefficient."""
+    gamma: float = Field(0.99, gt=0, le=1)
+    """Discount per decision (a skill is one decision)."""
+    tau: float = Field(0.005, gt=0, le=1)
+    batch_size: int = Field(128, ge=1)
+    buffer_size: int = Field(100_000, ge=1)
+    learning_starts: int = Field(10_000, ge=0)
+    """Random transitions collected before learning."""
+    initial_ent_coef: float = Field(0.2, gt=0)
+    """Start of the auto-tuned entropy coefficient."""
+
+
+class PpoParams(_FloatsAccepted):
+    """PPO hyperparameters."""
+
+    lr: float = Field(3e-4, gt=0)
+    gamma: float = Field(0.99, gt=0, le=1)
+    n_steps: int = Field(2048, ge=2)
+    batch_size: int = Field(64, ge=2)
+    n_epochs: int = Field(10, ge=1)
+
+
+class MethodParams(_FloatsAccepted):
+    """The five methods: TaEc-RL and its baselines."""
+
+    names: list[str] = Field(default_factory=lambda: list(_METHOD_NAMES), min_length=1)
+    latent_box: float = Field(2.0, gt=0)
+    """SAC's action in [-1, 1]^d maps to z in [-latent_box, latent_box]^d."""
+    features_dim: int = Field(128, ge=2)
+    """Output size of the BEV + speed encoder."""
+    sac: SacParams = Field(default_factory=SacParams)
+    ppo: PpoParams = Field(default_factory=PpoParams)
+
+    @field_validator("names")
+    @classmethod
+    def _names(cls, ns: list[str]) -> list[str]:
+        for i, n in enumerate(ns):
+            if n not in _METHOD_NAMES:
+                raise ParamsError(f"got {n!r}; accepted: {', '.join(_METHOD_NAMES)}", key=f"[{i}]")
+        if len(set(ns)) != len(ns):
+            raise ParamsError("must not repeat a method")
+        return ns
+
+
 class Params(_Strict):
     """Everything in params.yaml."""
 
@@ -393,6 +447,7 @@ class Params(_Strict):
     scenarios: ScenarioParams = Field(default_factory=ScenarioParams)
     reward: RewardParams = Field(default_factory=RewardParams)
     bev: BevParams = Field(default_factory=BevParams)
+    methods: MethodParams = Field(default_factory=MethodParams)
 
     @model_validator(mode="after")
     def _cross(self) -> Self:

@@ -1,0 +1,65 @@
+"""Every method builds on a real scenario, learns a few steps and counts its iterations."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from taec.envs.scenarios import make_scenario
+from taec.methods.agents import METHODS, make_agent, method_env
+from taec.methods.skill_env import ActionRepeatWrapper, LatentSkillWrapper
+from taec.params import Params, load_params
+from taec.vae import SkillVAE, VaeConfig
+from tests.conftest import REPO
+
+
+def _params() -> Params:
+    p = load_params(REPO / "params.yaml")
+    m = p.methods.model_copy(
+        update={
+            "sac": p.methods.sac.model_copy(
+                update={"learning_starts": 10, "batch_size": 8, "buffer_size": 500}
+            ),
+            "ppo": p.methods.ppo.model_copy(update={"n_steps": 16, "batch_size": 8, "n_epochs": 2}),
+            "features_dim": 32,
+        }
+    )
+    sc = p.scenarios.model_copy(update={"traffic_density": 0.0})
+    return p.model_copy(update={"methods": m, "scenarios": sc})
+
+
+@pytest.fixture(scope="module")
+def setting():  # type: ignore[no-untyped-def]
+    p = _params()
+    torch.manual_seed(0)
+    vae = SkillVAE(VaeConfig.from_params(p, 10, 5)).eval()
+    env = make_scenario("highway", p)
+    yield p, vae, env
+    env.close()
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_method_learns_and_counts_iterations(setting, method: str) -> None:  # type: ignore[no-untyped-def]
+    p, vae, env = setting
+    agent = make_agent(method, env, vae, p, seed=0, device="cpu")
+    agent.model.learn(total_timesteps=32)
+    if method == "ppo":
+        # 2 rollouts of 16 steps x 2 epochs x 2 minibatches of 8.
+        assert agent.iterations.count == 8
+    else:
+        # One gradient step per transition after the 10 random ones.
+        assert agent.iterations.count == agent.model._n_updates == 22
+
+
+def test_method_env_stacks(setting) -> None:  # type: ignore[no-untyped-def]
+    p, vae, env = setting
+    assert isinstance(method_env("taec", env, vae, p), LatentSkillWrapper)
+    flat = method_env("flat_taec", env, vae, p)
+    assert isinstance(flat, LatentSkillWrapper) and flat.execute_steps == 1
+    rep = method_env("sac_constant", env, vae, p)
+    assert isinstance(rep, ActionRepeatWrapper) and rep.repeat == 10
+    assert method_env("sac", env, vae, p) is env
+    with pytest.raises(ValueError, match="needs the skill VAE"):
+        method_env("taec", env, None, p)
+    with pytest.raises(ValueError, match="unknown method"):
+        method_env("dqn", env, vae, p)
