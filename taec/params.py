@@ -37,6 +37,7 @@ __all__ = [
     "SacParams",
     "PpoParams",
     "MethodParams",
+    "TrainParams",
     "Params",
     "ParamsError",
     "load_params",
@@ -434,6 +435,18 @@ class MethodParams(_FloatsAccepted):
         return ns
 
 
+class TrainParams(_FloatsAccepted):
+    """Budgets and evaluation of the RL runs."""
+
+    seeds: list[int] = Field(default_factory=lambda: [0, 1, 2], min_length=1)
+    iterations: int = Field(100_000, ge=1)
+    """Gradient steps (back-propagations) per run."""
+    eval_every: int = Field(1000, ge=1)
+    """Iterations between evaluations."""
+    eval_episodes: int = Field(10, ge=1)
+    """Episodes per evaluation, on fixed seeds disjoint from training."""
+
+
 class Params(_Strict):
     """Everything in params.yaml."""
 
@@ -448,6 +461,7 @@ class Params(_Strict):
     reward: RewardParams = Field(default_factory=RewardParams)
     bev: BevParams = Field(default_factory=BevParams)
     methods: MethodParams = Field(default_factory=MethodParams)
+    train: TrainParams = Field(default_factory=TrainParams)
 
     @model_validator(mode="after")
     def _cross(self) -> Self:

@@ -63,3 +63,21 @@ def test_method_env_stacks(setting) -> None:  # type: ignore[no-untyped-def]
         method_env("taec", env, None, p)
     with pytest.raises(ValueError, match="unknown method"):
         method_env("dqn", env, vae, p)
+
+
+def test_learning_curve_rows_every_n_iterations(setting) -> None:  # type: ignore[no-untyped-def]
+    from taec.methods.run import learn_with_curve
+
+    p, vae, env = setting
+    agent = make_agent("taec", env, vae, p, seed=0, device="cpu")
+    eval_scenario = make_scenario("highway", p)  # its own instance: never the training env
+    eval_env = method_env("taec", eval_scenario, vae, p)
+    curve = learn_with_curve(agent, eval_env, iterations=20, eval_every=10, episodes=1)
+    eval_scenario.close()
+    assert [r["iteration"] for r in curve] == [0, 10, 20]
+    assert curve[0]["env_steps"] == 0
+    assert all(b["env_steps"] > a["env_steps"] for a, b in zip(curve, curve[1:], strict=False))
+    for r in curve:
+        assert 0.0 <= r["success_rate"] <= 1.0 and 0.0 <= r["road_completion"] <= 1.0
+        assert r["crash_rate"] + r["off_road_rate"] + r["timeout_rate"] + r["success_rate"] == 1.0
+        assert r["wall_time_s"] >= 0.0
