@@ -47,12 +47,12 @@ def _run(env, actions: np.ndarray) -> float:  # type: ignore[no-untyped-def]
 
 
 def _one(name: str, steps: int) -> dict[str, float]:
-    from taec.envs.scenarios import SCENARIO_IDS, _inner_config, make_scenario, stock_env
+    from taec.envs.scenarios import SCENARIO_IDS, inner_config, make_scenario, stock_env
     from taec.params import load_params
 
     params = load_params(REPO / "params.yaml")
     actions = _actions(steps)
-    cfg = _inner_config(name, params)
+    cfg = inner_config(name, params)
     cfg["observation"] = {"type": "Kinematics"}
     cfg["duration"] = getattr(params.scenarios, name).duration_s
     stock = stock_env(SCENARIO_IDS[name], cfg)

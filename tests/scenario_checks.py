@@ -13,12 +13,11 @@ from typing import Any
 
 import numpy as np
 
+from taec.envs.preview import TARGET_SPEED_MPS as TARGET_SPEED
 from taec.envs.scenarios import ScenarioEnv, make_scenario
 from taec.envs.scripted import brake_action, hard_steer_action, pure_pursuit_action
 from taec.params import Params
 from tests.conftest import REPO
-
-TARGET_SPEED = {"highway": 11.0, "roundabout": 7.0, "intersection": 7.0}
 
 
 def _params(density: float, duration_s: float | None = None, name: str = "") -> Params:

@@ -442,6 +442,22 @@ def _lower_bound_table(params: list[tuple | None]) -> tuple | None:
 # --------------------------------------------------------------------------- road
 
 
+def _stock_entry(
+    lane: AbstractLane,
+    lane_id: int,
+    i: int,
+    obj: Any,
+    s_memo: dict[tuple[int, int], float],
+    entries: list[tuple[int, float]],
+) -> None:
+    """The stock on-lane test for one vehicle: memoise its longitudinal [m], keep it if on."""
+    pos = obj.position
+    s_v, lat_v = lane.local_coordinates(pos)
+    s_memo[(lane_id, id(obj))] = s_v
+    if lane.on_lane(pos, s_v, lat_v, margin=1):
+        entries.append((i, s_v))
+
+
 class FastRoad(Road):
     """A Road with cached neighbour search and pruned collision checks.
 
@@ -600,12 +616,7 @@ class FastRoad(Road):
         objs = self._nb_objs
         if p is not None and self._nb_arr is not None:
             for i in _maybe_on_lane(p, *self._nb_arr).tolist():
-                o = objs[i]
-                pos = o.position
-                s_v, lat_v = lane.local_coordinates(pos)
-                s_memo[(lane_id, id(o))] = s_v
-                if lane.on_lane(pos, s_v, lat_v, margin=1):
-                    entries.append((i, s_v))
+                _stock_entry(lane, lane_id, i, objs[i], s_memo, entries)
             self._nb_lanes[lane_id] = (lane, entries)
             return entries
         if p is not None:
@@ -625,11 +636,7 @@ class FastRoad(Road):
                         or s_a - err >= length + vlen
                     ):
                         continue  # certainly off the lane: the stock test says so too
-            pos = o.position
-            s_v, lat_v = lane.local_coordinates(pos)
-            s_memo[(lane_id, id(o))] = s_v
-            if lane.on_lane(pos, s_v, lat_v, margin=1):
-                entries.append((i, s_v))
+            _stock_entry(lane, lane_id, i, o, s_memo, entries)
         self._nb_lanes[lane_id] = (lane, entries)
         return entries
 

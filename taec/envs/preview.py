@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from taec.envs.scenarios import ScenarioEnv, _inner_config
+from taec.envs.scenarios import ScenarioEnv, inner_config
 from taec.envs.scripted import pure_pursuit_action
 from taec.plots import plt, save_figure
 
@@ -67,7 +67,7 @@ def scripted_driver_stats(
                 break
         results.append((info["termination"], info["road_completion"], ret, info["route_length_m"]))
     elapsed = time.perf_counter() - t0
-    cfg = _inner_config(env.name, env.params)
+    cfg = inner_config(env.name, env.params)
     return {
         "scenario": env.name,
         "route_length_m": [round(r[3], 2) for r in results],

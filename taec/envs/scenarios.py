@@ -44,6 +44,9 @@ from gymnasium import spaces
 from highway_env.envs.common.abstract import AbstractEnv
 from highway_env.envs.roundabout_env import RoundaboutEnv
 
+from taec.envs.bev import BevRenderer, BevSpec, RoadRaster, vehicles_array
+from taec.envs.fast_road import use_fast_road
+from taec.envs.reward import StepSignals, reward_terms
 from taec.envs.route import Route, RouteTracker, build_route
 from taec.params import Params
 
@@ -155,7 +158,7 @@ def inner_env_class(env_id: str) -> type[AbstractEnv]:
     return Inner
 
 
-def _inner_config(name: str, params: Params) -> dict[str, Any]:
+def inner_config(name: str, params: Params) -> dict[str, Any]:
     """highway-env config for scenario ``name`` (traffic mapping in the module docstring)."""
     veh, sc = params.vehicle, params.scenarios
     d = sc.traffic_density / 0.3
@@ -229,14 +232,10 @@ class ScenarioEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, name: str, params: Params, fast_road: bool = True) -> None:
-        from taec.envs.bev import BevRenderer, BevSpec
-
         self.name = name
         self.params = params
-        self.inner = inner_env_class(SCENARIO_IDS[name])(config=_inner_config(name, params))
+        self.inner = inner_env_class(SCENARIO_IDS[name])(config=inner_config(name, params))
         if fast_road:
-            from taec.envs.fast_road import use_fast_road
-
             use_fast_road(self.inner)
         bp = params.bev
         self.bev_spec = BevSpec(size_px=bp.size_px, m_per_px=bp.m_per_px)
@@ -285,8 +284,6 @@ class ScenarioEnv(gym.Env):
         return build_route(net, start, s0, path[1:], end)
 
     def _road_raster(self, route: Route) -> Any:
-        from taec.envs.bev import RoadRaster
-
         cell = self.bev_spec.m_per_px / 2.0
         if self.name == "highway":
             # The lanes are 10 km long: rasterise only what an episode can see.
@@ -352,8 +349,6 @@ class ScenarioEnv(gym.Env):
         self._last_accel = accel
         lane = ego.lane
         s_lane, lat = lane.local_coordinates(ego.position)
-        from taec.envs.reward import StepSignals, reward_terms
-
         terms = reward_terms(
             StepSignals(
                 progress_delta_m=progress - before,
@@ -437,8 +432,6 @@ class ScenarioEnv(gym.Env):
         return None
 
     def _observe(self) -> dict[str, np.ndarray]:
-        from taec.envs.bev import vehicles_array
-
         ego = self.ego
         others = vehicles_array(self.inner.road.vehicles, exclude=ego)
         bev = self.bev.render(ego.position, ego.heading, others)
