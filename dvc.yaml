@@ -1,4 +1,7 @@
 # The taec pipeline. `make repro` validates params.yaml, then runs `dvc repro`.
+# Stages track the params they read (`params:`), not taec/params.py: a schema change
+# (a new key elsewhere) must not rerun a day of training. Every key a stage reads is
+# spelled out in params.yaml, so no default in taec/params.py changes a result unseen.
 # Outputs persist (DVC does not delete them before a stage runs): every stage validates
 # params first and swaps its outputs in atomically, so a failed run loses nothing.
 stages:
@@ -9,7 +12,6 @@ stages:
       - taec/compose.py
       - taec/lattice.py
       - taec/speed_profile.py
-      - taec/params.py
       - taec/io.py
     params:
       - vehicle
@@ -35,7 +37,6 @@ stages:
       - taec/library.py
       - taec/plots.py
       - taec/compose.py
-      - taec/params.py
       - taec/io.py
     params:
       - library
@@ -73,7 +74,6 @@ stages:
       - taec/vae_plots.py
       - taec/kinematics.py
       - taec/library.py
-      - taec/params.py
       - taec/io.py
     params:
       - seed
@@ -106,7 +106,6 @@ stages:
     deps:
       - stages/scenario.py
       - taec/envs
-      - taec/params.py
     params:
       - vehicle
       - scenarios
@@ -118,4 +117,87 @@ stages:
     metrics:
       - data/scenarios/${item.name}/summary.json:
           cache: false
+          persist: true
+
+  # RL: one cell per scenario x method; its seeds run in parallel through Ray.
+  # Every method depends on the main VAE (a DVC matrix cannot vary deps by method);
+  # the baselines only read its horizon.
+  train:
+    matrix:
+      scenario: ${scenarios.names}
+      method: ${methods.names}
+    cmd: python stages/train.py --scenario ${item.scenario} --method ${item.method}
+    deps:
+      - data/vae/T${vae.main_horizon}_z${vae.main_latent_dim}/model.pt
+      - stages/train.py
+      - taec/methods
+      - taec/envs
+      - taec/executor.py
+      - taec/vae.py
+      - taec/kinematics.py
+    params:
+      - seed
+      - vehicle
+      - scenarios
+      - reward
+      - bev
+      - methods
+      - vae.main_horizon
+      - vae.main_latent_dim
+      - train.seeds
+      - train.iterations
+      - train.eval_every
+      - train.eval_episodes
+    outs:
+      - data/runs/${item.scenario}/${item.method}:
+          persist: true
+      - data/summary/train/${item.scenario}/${item.method}/curve.png:
+          persist: true
+    metrics:
+      - data/summary/train/${item.scenario}/${item.method}/metrics.json:
+          cache: false
+          persist: true
+    plots:
+      - data/summary/train/${item.scenario}/${item.method}/curve.csv:
+          x: iteration
+          y: success_rate
+          persist: true
+
+  # Ablation (highway): TaEc-RL over skill horizon x latent size.
+  ablation:
+    matrix:
+      horizon: ${ablation.horizons}
+      latent: ${ablation.latent_dims}
+    cmd: python stages/ablation.py --horizon ${item.horizon} --latent ${item.latent}
+    deps:
+      - data/vae/T${item.horizon}_z${item.latent}/model.pt
+      - stages/ablation.py
+      - taec/methods
+      - taec/envs
+      - taec/executor.py
+      - taec/vae.py
+      - taec/kinematics.py
+    params:
+      - seed
+      - vehicle
+      - scenarios
+      - reward
+      - bev
+      - methods
+      - train.eval_every
+      - train.eval_episodes
+      - ablation
+    outs:
+      - data/ablation/T${item.horizon}_z${item.latent}:
+          persist: true
+      - data/summary/ablation/T${item.horizon}_z${item.latent}/curve.png:
+          persist: true
+    metrics:
+      - data/summary/ablation/T${item.horizon}_z${item.latent}/metrics.json:
+          cache: false
+          persist: true
+    plots:
+      - data/summary/ablation/T${item.horizon}_z${item.latent}/curve.csv:
+          x: iteration
+          y: success_rate
           persist: true

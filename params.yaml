@@ -106,14 +106,28 @@ bev:
 methods:
   names: [taec, flat_taec, sac, sac_constant, ppo]
   latent_box: 2.0        # SAC action [-1, 1]^d -> z in [-2, 2]^d
-  features_dim: 128      # BEV + speed encoder output
+  encoder: lean          # lean: BevSpeedExtractor (3 convs); nature: SB3 default NatureCNN
+  features_dim: 128      # lean encoder output
   sac: {lr: 0.0003, gamma: 0.99, tau: 0.005, batch_size: 128, buffer_size: 100000,
         learning_starts: 10000, initial_ent_coef: 0.2}
   ppo: {lr: 0.0003, gamma: 0.99, n_steps: 2048, batch_size: 64, n_epochs: 10}
 
 # RL runs: budgets in gradient steps, evaluation on fixed seeds disjoint from training.
 train:
+  seeds: [0, 1, 2]       # real, distinct seeds (training episodes draw from them)
+  iterations: 100000     # gradient steps per run; long enough for SAC and PPO to plateau
+  eval_every: 1000       # paper: evaluation every 1000 iterations
+  eval_episodes: 10
+  checkpoint_every: 5000 # model + replay buffer + RNG + curve; a killed run resumes here
+  executor: ray          # ray: the seeds of a cell in parallel (RAY_ADDRESS: a cluster)
+  cpus_per_run: 1        # cores (Ray resources, torch threads) per seed
+  device: auto           # auto: CUDA when present
+
+# Ablation (paper Sec. IV): TaEc-RL over skill horizon x latent size, with the matching
+# library and VAE. Evaluation and checkpoints follow `train`.
+ablation:
+  scenario: highway
+  horizons: [1, 10, 20]
+  latent_dims: [2, 5, 10]
   seeds: [0, 1, 2]
   iterations: 100000
-  eval_every: 1000
-  eval_episodes: 10

@@ -14,7 +14,7 @@ import math
 import sys
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Self
+from typing import Any, Literal, Self
 
 import numpy as np
 import yaml
@@ -419,8 +419,10 @@ class MethodParams(_FloatsAccepted):
     names: list[str] = Field(default_factory=lambda: list(_METHOD_NAMES), min_length=1)
     latent_box: float = Field(2.0, gt=0)
     """SAC's action in [-1, 1]^d maps to z in [-latent_box, latent_box]^d."""
+    encoder: Literal["lean", "nature"] = "lean"
+    """``lean``: BevSpeedExtractor; ``nature``: SB3's default NatureCNN (for comparison)."""
     features_dim: int = Field(128, ge=2)
-    """Output size of the BEV + speed encoder."""
+    """Output size of the lean BEV + speed encoder."""
     sac: SacParams = Field(default_factory=SacParams)
     ppo: PpoParams = Field(default_factory=PpoParams)
 
@@ -445,6 +447,25 @@ class TrainParams(_FloatsAccepted):
     """Iterations between evaluations."""
     eval_episodes: int = Field(10, ge=1)
     """Episodes per evaluation, on fixed seeds disjoint from training."""
+    checkpoint_every: int = Field(5000, ge=1)
+    """Iterations between checkpoints (model, replay buffer, RNG, curve)."""
+    executor: Literal["ray", "sequential"] = "ray"
+    """``ray``: the seeds of a cell run in parallel; ``sequential``: one after another."""
+    cpus_per_run: int = Field(1, ge=1)
+    """CPU cores (Ray resources and torch threads) per run."""
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    """Torch device of the learners; ``auto``: CUDA when present."""
+
+
+class AblationParams(_FloatsAccepted):
+    """TaEc-RL over skill horizon x latent size (paper Sec. IV ablation)."""
+
+    scenario: Literal["highway", "roundabout", "intersection"] = "highway"
+    horizons: list[int] = Field(default_factory=lambda: [1, 10, 20], min_length=1)
+    latent_dims: list[int] = Field(default_factory=lambda: [2, 5, 10], min_length=1)
+    seeds: list[int] = Field(default_factory=lambda: [0, 1, 2], min_length=1)
+    iterations: int = Field(100_000, ge=1)
+    """Gradient steps per run; evaluation and checkpoints follow ``train``."""
 
 
 class Params(_Strict):
@@ -462,6 +483,7 @@ class Params(_Strict):
     bev: BevParams = Field(default_factory=BevParams)
     methods: MethodParams = Field(default_factory=MethodParams)
     train: TrainParams = Field(default_factory=TrainParams)
+    ablation: AblationParams = Field(default_factory=AblationParams)
 
     @model_validator(mode="after")
     def _cross(self) -> Self:
@@ -502,6 +524,16 @@ class Params(_Strict):
                 f"{self.vae.main_latent_dim} is not in vae.latent_dims {self.vae.latent_dims}",
                 key="vae.main_latent_dim",
             )
+        for name, values, allowed, where in (
+            ("horizons", self.ablation.horizons, self.library.horizons, "library.horizons"),
+            ("latent_dims", self.ablation.latent_dims, self.vae.latent_dims, "vae.latent_dims"),
+        ):
+            extra = [v for v in values if v not in allowed]
+            if extra:
+                raise ParamsError(
+                    f"{extra} not in {where} {allowed} (no library or VAE for them)",
+                    key=f"ablation.{name}",
+                )
         return self
 
     @property

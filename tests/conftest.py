@@ -1,4 +1,8 @@
-"""Shared fixtures: a tiny, fast parameter set and helpers to write params files."""
+"""Shared fixtures: the tiny ("smoke") parameter set and helpers to write params files.
+
+``TINY`` is the smoke profile CI runs end to end (``tests/test_pipeline.py``): every
+stage of dvc.yaml, in minutes.
+"""
 
 from __future__ import annotations
 
@@ -53,6 +57,27 @@ TINY: dict[str, Any] = {
     "scenarios": {"names": ["roundabout"], "preview_episodes": 1},
     "reward": {"success": 10.0},
     "bev": {"size_px": 64, "m_per_px": 0.8},
+    "methods": {
+        "names": ["taec", "sac_constant"],
+        "features_dim": 32,
+        "sac": {"learning_starts": 10, "batch_size": 8, "buffer_size": 500},
+        "ppo": {"n_steps": 16, "batch_size": 8, "n_epochs": 2},
+    },
+    "train": {
+        "seeds": [0],
+        "iterations": 20,
+        "eval_every": 10,
+        "eval_episodes": 1,
+        "checkpoint_every": 10,
+        "executor": "sequential",
+    },
+    "ablation": {
+        "scenario": "roundabout",
+        "horizons": [10],
+        "latent_dims": [2],
+        "seeds": [0],
+        "iterations": 20,
+    },
 }
 
 

@@ -1,4 +1,4 @@
-"""End to end: `dvc repro` of generate + library on the tiny profile in a temporary copy."""
+"""End to end: `dvc repro` of every stage on the tiny (smoke) profile in a temporary copy."""
 
 from __future__ import annotations
 
@@ -90,6 +90,48 @@ def test_scenario_stage_outputs(repo: Path) -> None:
         assert 0.0 <= s["scripted_driver"]["road_completion"] <= 1.0
 
 
+def _train_cells() -> list[tuple[Path, Path]]:
+    """(run dir, summary dir) of every train and ablation cell of the tiny profile."""
+    cells = [
+        (Path(f"data/runs/{s}/{m}"), Path(f"data/summary/train/{s}/{m}"))
+        for s in TINY["scenarios"]["names"]
+        for m in TINY["methods"]["names"]
+    ]
+    ab = TINY["ablation"]
+    cells += [
+        (Path(f"data/ablation/T{t}_z{z}"), Path(f"data/summary/ablation/T{t}_z{z}"))
+        for t in ab["horizons"]
+        for z in ab["latent_dims"]
+    ]
+    return cells
+
+
+def test_train_and_ablation_outputs(repo: Path) -> None:
+    tr = TINY["train"]
+    for run_dir, summary_dir in _train_cells():
+        seeds = TINY["ablation"]["seeds"] if "ablation" in str(run_dir) else tr["seeds"]
+        for seed in seeds:
+            d = repo / run_dir / f"seed{seed}"
+            curve = pd.read_csv(d / "curve.csv")
+            assert list(curve.columns[:5]) == [
+                "iteration",
+                "wall_time_s",
+                "env_steps",
+                "success_rate",
+                "road_completion",
+            ]
+            assert curve["iteration"].iloc[0] == 0 and curve["iteration"].iloc[-1] >= 20
+            m = json.loads((d / "metrics.json").read_text())
+            assert m["seed"] == seed and m["final_iteration"] == curve["iteration"].iloc[-1]
+            assert (d / "model.zip").stat().st_size > 0
+            assert json.loads((d / "timing.json").read_text())["iterations"] >= 20
+        summary = json.loads((repo / summary_dir / "metrics.json").read_text())
+        assert summary["seeds"] == seeds and 0.0 <= summary["final_success_rate_mean"] <= 1.0
+        assert "success_rate_std" in pd.read_csv(repo / summary_dir / "curve.csv").columns
+        assert (repo / summary_dir / "curve.png").read_bytes()[:4] == b"\x89PNG"
+    assert not any((repo / "data/checkpoints").glob("train/*/*/seed*"))
+
+
 def test_pipeline_is_up_to_date_after_repro(repo: Path) -> None:
     r = _run([sys.executable, "-m", "dvc", "status"], repo)
     assert "changed" not in r.stdout, r.stdout
@@ -104,6 +146,8 @@ def test_same_params_give_the_same_library_bytes(repo: Path) -> None:
         for t in TINY["library"]["horizons"]
         for z in TINY["vae"]["latent_dims"]
     ]
+    # Same params and seed give the same RL metrics on CPU (wall time lives elsewhere).
+    metrics += [repo / summary / "metrics.json" for _, summary in _train_cells()]
     before = [_sha(f) for f in files + metrics]
     _run([sys.executable, "-m", "dvc", "repro", "--force", "--quiet"], repo)
     assert [_sha(f) for f in files + metrics] == before

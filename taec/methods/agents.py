@@ -10,25 +10,30 @@ sac_constant   ActionRepeatWrapper (one control, T steps)  SAC
 ppo            the scenario itself (raw controls)          PPO
 =============  ==========================================  ===========================
 
-Every learner uses :class:`~taec.methods.common.BevSpeedExtractor`, shared between actor
-and critic, and counts iterations with
-:class:`~taec.methods.common.GradientStepCounter`.
+Every learner uses one encoder for the Dict observation, shared between actor and critic
+(``methods.encoder``: ``lean`` = :class:`~taec.methods.common.BevSpeedExtractor`, the
+default; ``nature`` = SB3's default ``CombinedExtractor`` with NatureCNN, for comparison),
+and counts iterations with :class:`~taec.methods.common.GradientStepCounter`. The SAC
+methods use :class:`~taec.methods.sac_shared.SharedFeaturesSAC`, SB3's update with one
+encoding per batch.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import gymnasium as gym
-from stable_baselines3 import PPO, SAC
+from stable_baselines3 import PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from taec.methods.common import BevSpeedExtractor, GradientStepCounter
+from taec.methods.sac_shared import SharedFeaturesSAC
 from taec.methods.skill_env import ActionRepeatWrapper, LatentSkillWrapper
 from taec.params import Params
 from taec.vae import SkillVAE
 
-__all__ = ["METHODS", "Agent", "method_env", "make_agent"]
+__all__ = ["METHODS", "Agent", "method_env", "policy_kwargs_for", "make_agent"]
 
 METHODS = ("taec", "flat_taec", "sac", "sac_constant", "ppo")
 
@@ -61,6 +66,19 @@ def method_env(method: str, scenario: gym.Env, vae: SkillVAE | None, params: Par
     return scenario
 
 
+def policy_kwargs_for(params: Params) -> dict[str, Any]:
+    """SB3 ``policy_kwargs`` selecting the encoder named by ``methods.encoder``."""
+    if params.methods.encoder == "nature":
+        return {}  # SB3's default for Dict observations: CombinedExtractor + NatureCNN
+    return {
+        "features_extractor_class": BevSpeedExtractor,
+        "features_extractor_kwargs": {
+            "features_dim": params.methods.features_dim,
+            "speed_scale": params.vehicle.speed_max_mps,
+        },
+    }
+
+
 def make_agent(
     method: str,
     scenario: gym.Env,
@@ -71,13 +89,7 @@ def make_agent(
 ) -> Agent:
     """The env stack and SB3 model of ``method``, seeded with ``seed``."""
     env = method_env(method, scenario, vae, params)
-    policy_kwargs = {
-        "features_extractor_class": BevSpeedExtractor,
-        "features_extractor_kwargs": {
-            "features_dim": params.methods.features_dim,
-            "speed_scale": params.vehicle.speed_max_mps,
-        },
-    }
+    policy_kwargs = policy_kwargs_for(params)
     model: BaseAlgorithm
     if method == "ppo":
         pp = params.methods.ppo
@@ -97,7 +109,7 @@ def make_agent(
     else:
         sp = params.methods.sac
         policy_kwargs["share_features_extractor"] = True
-        model = SAC(
+        model = SharedFeaturesSAC(
             "MultiInputPolicy",
             env,
             learning_rate=sp.lr,

@@ -1,67 +1,180 @@
 """One training run: a method on a scenario with a seed, evaluated every N iterations.
 
+:func:`train_run` builds the env stack and learner (:mod:`taec.methods.agents`), learns
+until the iteration budget, evaluates every ``train.eval_every`` iterations and
+checkpoints every ``train.checkpoint_every`` (:mod:`taec.methods.checkpoint`). Run again
+after a kill, it resumes from the last checkpoint. It returns its artefacts as bytes, so
+a Ray worker on another machine can hand them to the driver (no shared filesystem).
+
 The learning curve has one row per evaluation (and one before learning), with
-``iteration`` (gradient steps so far), ``wall_time_s`` (everything: interaction and
-learning), ``env_steps`` (simulation steps so far), ``success_rate``,
-``road_completion``, ``crash_rate``, ``off_road_rate``, ``timeout_rate`` and
-``mean_return``. Checkpointing and resume are not implemented yet (issue 5).
+``iteration`` (gradient steps so far), ``wall_time_s`` (everything: interaction,
+learning and evaluation, summed over resumed segments), ``env_steps`` (simulation steps
+so far), ``success_rate``, ``road_completion``, ``crash_rate``, ``off_road_rate``,
+``timeout_rate`` and ``mean_return``.
 """
 
 from __future__ import annotations
 
+import hashlib
+import io
+import json
+import tempfile
 import time
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import pandas as pd
+import torch
+from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
+from tqdm import tqdm
 
-from taec.methods.agents import Agent
+from taec.envs.scenarios import make_scenario
+from taec.methods.agents import Agent, make_agent, method_env
+from taec.methods.checkpoint import (
+    RunState,
+    load_state,
+    restore_buffer,
+    restore_rng,
+    save_checkpoint,
+)
+from taec.methods.common import GradientStepCounter
 from taec.methods.evaluate import eval_seeds, evaluate
+from taec.methods.sac_shared import SharedFeaturesSAC
+from taec.params import Params
+from taec.vae import SkillVAE
 
-__all__ = ["EvalEveryIterations", "learn_with_curve"]
+__all__ = ["RunSpec", "RunResult", "EvalEveryIterations", "learn_with_curve", "train_run"]
+
+CURVE_COLUMNS = (
+    "iteration",
+    "wall_time_s",
+    "env_steps",
+    "success_rate",
+    "road_completion",
+    "crash_rate",
+    "off_road_rate",
+    "timeout_rate",
+    "mean_return",
+)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What one run trains. Paths are absolute on the machine that runs it."""
+
+    scenario: str
+    method: str
+    seed: int
+    iterations: int
+    checkpoint_dir: str
+    vae_path: str | None = None
+    """The frozen skill decoder (``model.pt``); needed by ``taec`` and ``flat_taec``."""
+    label: str = ""
+
+    @property
+    def name(self) -> str:
+        """A short name for logs: the label, or scenario/method/seed."""
+        return self.label or f"{self.scenario}/{self.method}/seed{self.seed}"
+
+
+@dataclass
+class RunResult:
+    """A finished run: its curve, final metrics and files (name -> bytes)."""
+
+    spec: RunSpec
+    curve: list[dict[str, Any]]
+    metrics: dict[str, Any]
+    files: dict[str, bytes] = field(default_factory=dict)
+    resumed_from_iteration: int = 0
 
 
 class EvalEveryIterations(BaseCallback):
-    """Evaluates ``agent`` every ``eval_every`` iterations and stops at ``iterations``."""
+    """Evaluates every ``eval_every`` iterations, checkpoints, and stops at ``iterations``.
+
+    ``state`` carries what a resumed run already did (curve, env steps, wall time).
+    ``checkpoint(state)`` is called every ``checkpoint_every`` iterations (after the
+    evaluation due at the same iteration, if any).
+    """
 
     def __init__(
-        self, agent: Agent, eval_env: gym.Env, iterations: int, eval_every: int, episodes: int
+        self,
+        agent: Agent,
+        eval_env: gym.Env,
+        iterations: int,
+        eval_every: int,
+        episodes: int,
+        state: RunState | None = None,
+        checkpoint_every: int | None = None,
+        checkpoint: Any = None,
+        progress: tqdm | None = None,
     ) -> None:
         super().__init__()
         self.agent, self.eval_env = agent, eval_env
         self.iterations, self.eval_every = iterations, eval_every
         self.seeds = eval_seeds(episodes)
-        self.curve: list[dict[str, Any]] = []
-        self.env_steps = 0
-        self.t0 = time.perf_counter()
-        self._next = 0
+        self.state = state or RunState(fingerprint="")
+        self.checkpoint_every, self._checkpoint = checkpoint_every, checkpoint
+        self.progress = progress
+        done = self.state.iterations
+        self._next_eval = (done // eval_every + 1) * eval_every if self.state.curve else 0
+        every = checkpoint_every or 0
+        self._next_ckpt = (done // every + 1) * every if every else None
+        self._t0 = time.perf_counter()
+        self._wall0 = self.state.wall_time_s
+
+    @property
+    def curve(self) -> list[dict[str, Any]]:
+        """The learning curve so far (rows as in the module docstring)."""
+        return self.state.curve
+
+    def _sync(self) -> None:
+        self.state.iterations = self.agent.iterations.count
+        self.state.wall_time_s = self._wall0 + time.perf_counter() - self._t0
 
     def _policy(self, obs: Any) -> np.ndarray:
         action, _ = self.agent.model.predict(obs, deterministic=True)
         return np.asarray(action)
 
-    def _evaluate(self) -> None:
+    def evaluate_now(self) -> None:
+        """Append one evaluation row at the current iteration."""
+        self._sync()
         row: dict[str, Any] = {
-            "iteration": self.agent.iterations.count,
-            "wall_time_s": time.perf_counter() - self.t0,
-            "env_steps": self.env_steps,
+            "iteration": self.state.iterations,
+            "wall_time_s": round(self.state.wall_time_s, 3),
+            "env_steps": self.state.env_steps,
         }
         row.update(evaluate(self.eval_env, self._policy, self.seeds))
         row.pop("mean_env_steps", None)
-        self.curve.append(row)
-        self._next += self.eval_every
+        self.state.curve.append(row)
+        self._next_eval = (self.state.iterations // self.eval_every + 1) * self.eval_every
+        if self.progress is not None:
+            self.progress.set_postfix(
+                success=row["success_rate"], completion=round(row["road_completion"], 2)
+            )
 
     def _on_training_start(self) -> None:
-        self.t0 = time.perf_counter()
-        self._evaluate()
+        self._t0 = time.perf_counter()
+        if not self.state.curve:
+            self.evaluate_now()
 
     def _on_step(self) -> bool:
         for info in self.locals.get("infos", []):
-            self.env_steps += int(info.get("skill_steps", 1))
-        if self.agent.iterations.count >= self._next:
-            self._evaluate()
-        return self.agent.iterations.count < self.iterations
+            self.state.env_steps += int(info.get("skill_steps", 1))
+        count = self.agent.iterations.count
+        if self.progress is not None:
+            self.progress.update(count - self.progress.n)
+        if count >= self._next_eval:
+            self.evaluate_now()
+        if self._next_ckpt is not None and count >= self._next_ckpt and count < self.iterations:
+            self._sync()
+            self._checkpoint(self.state)
+            every = self.checkpoint_every or 1
+            self._next_ckpt = (count // every + 1) * every
+        return count < self.iterations
 
 
 def learn_with_curve(
@@ -70,10 +183,149 @@ def learn_with_curve(
     """Train ``agent`` until ``iterations`` gradient steps; return the learning curve.
 
     ``eval_env`` must be its own env instance (same scenario and method wrapper), never
-    the training env: evaluating resets it.
+    the training env: evaluating resets it. No checkpoints (see :func:`train_run`).
     """
     cb = EvalEveryIterations(agent, eval_env, iterations, eval_every, episodes)
     agent.model.learn(total_timesteps=10**12, callback=cb)
-    if not cb.curve or cb.curve[-1]["iteration"] < agent.iterations.count:
-        cb._evaluate()
+    if cb.curve[-1]["iteration"] < agent.iterations.count:
+        cb.evaluate_now()
     return cb.curve
+
+
+def run_fingerprint(spec: RunSpec, params: Params) -> str:
+    """Hash of everything that determines a run except its budget and where it runs."""
+    train = params.train.model_dump(exclude={"seeds", "executor", "cpus_per_run", "iterations"})
+    blob = {
+        "spec": [spec.scenario, spec.method, spec.seed],
+        "params": params.model_dump(
+            include={"seed", "vehicle", "scenarios", "reward", "bev", "methods"}, mode="json"
+        ),
+        "train": train,
+        "vae": hashlib.sha256(Path(spec.vae_path).read_bytes()).hexdigest()
+        if spec.vae_path
+        else None,
+    }
+    return hashlib.sha256(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _device(params: Params) -> str:
+    d = params.train.device
+    return ("cuda" if torch.cuda.is_available() else "cpu") if d == "auto" else d
+
+
+def _resume(agent: Agent, ckpt: Path, env: gym.Env, device: str) -> Agent:
+    """The agent of a checkpoint: SB3 model, replay buffer, RNG, iteration counter."""
+    cls = PPO if agent.method == "ppo" else SharedFeaturesSAC
+    model = cls.load(ckpt / "model.zip", env=env, device=device)
+    model._last_obs = None  # type: ignore[assignment]  # the env restarts with an episode
+    restore_buffer(ckpt, model)
+    restore_rng(ckpt, model)
+    agent.iterations.remove()
+    opt = model.policy.optimizer if agent.method == "ppo" else model.critic.optimizer  # type: ignore[union-attr]
+    counter = GradientStepCounter(opt)
+    return Agent(agent.method, agent.env, model, counter)
+
+
+def _final_metrics(curve: list[dict[str, Any]]) -> dict[str, Any]:
+    """Final and best evaluation figures of a curve (deterministic: no wall time)."""
+    last = curve[-1]
+    best = max(curve, key=lambda r: (r["success_rate"], r["road_completion"]))
+    return {
+        "final_iteration": int(last["iteration"]),
+        "final_success_rate": float(last["success_rate"]),
+        "final_road_completion": float(last["road_completion"]),
+        "final_crash_rate": float(last["crash_rate"]),
+        "final_mean_return": float(last["mean_return"]),
+        "best_success_rate": float(best["success_rate"]),
+        "best_success_iteration": int(best["iteration"]),
+        "final_env_steps": int(last["env_steps"]),
+    }
+
+
+def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult:
+    """Train ``spec`` to its iteration budget, resuming a matching checkpoint.
+
+    Returns the curve, ``metrics`` (final and best success and completion; no wall
+    time, so equal seeds give equal metrics on CPU) and ``files``: ``curve.csv``,
+    ``metrics.json``, ``timing.json`` (wall time [s], iterations/s, env steps/s, resume
+    point) and ``model.zip``.
+    """
+    torch.set_num_threads(params.train.cpus_per_run)
+    device = _device(params)
+    ckpt = Path(spec.checkpoint_dir)
+    fingerprint = run_fingerprint(spec, params)
+    vae = SkillVAE.load(spec.vae_path) if spec.vae_path else None
+    scenario, eval_scenario = (
+        make_scenario(spec.scenario, params),
+        make_scenario(spec.scenario, params),
+    )
+    try:
+        agent = make_agent(spec.method, scenario, vae, params, seed=spec.seed, device=device)
+        eval_env = method_env(spec.method, eval_scenario, vae, params)
+        state = load_state(ckpt, fingerprint)
+        resumed = 0
+        if state is not None:
+            agent = _resume(agent, ckpt, agent.env, device)
+            agent.iterations.count = resumed = state.iterations
+            # A resumed segment starts a fresh episode, seeded by where it resumes.
+            agent.model.env.seed(spec.seed * 1_000_003 + agent.model.num_timesteps)  # type: ignore[union-attr]
+        else:
+            state = RunState(fingerprint=fingerprint)
+        bar = tqdm(
+            total=spec.iterations,
+            initial=resumed,
+            desc=spec.name,
+            unit="it",
+            mininterval=5.0,
+            disable=not progress,
+        )
+        model = agent.model
+        cb = EvalEveryIterations(
+            agent,
+            eval_env,
+            spec.iterations,
+            params.train.eval_every,
+            params.train.eval_episodes,
+            state=state,
+            checkpoint_every=params.train.checkpoint_every,
+            checkpoint=lambda s: save_checkpoint(ckpt, model, s),
+            progress=bar,
+        )
+        if agent.iterations.count < spec.iterations:
+            model.learn(total_timesteps=10**12, callback=cb, reset_num_timesteps=resumed == 0)
+        if cb.curve[-1]["iteration"] < agent.iterations.count:
+            cb.evaluate_now()
+        cb._sync()
+        bar.close()
+    finally:
+        scenario.close()
+        eval_scenario.close()
+    metrics = _final_metrics(cb.curve)
+    metrics.update({"scenario": spec.scenario, "method": spec.method, "seed": spec.seed})
+    wall = cb.state.wall_time_s
+    timing = {
+        "wall_time_s": round(wall, 2),
+        "env_steps": cb.state.env_steps,
+        "iterations": agent.iterations.count,
+        "iterations_per_s": round(agent.iterations.count / wall, 3) if wall > 0 else 0.0,
+        "env_steps_per_s": round(cb.state.env_steps / wall, 2) if wall > 0 else 0.0,
+        "resumed_from_iteration": resumed,
+        "device": device,
+    }
+    files = _files(agent, cb.curve, metrics)
+    files["timing.json"] = (json.dumps(timing, indent=2, sort_keys=True) + "\n").encode()
+    return RunResult(spec, cb.curve, metrics, files, resumed)
+
+
+def _files(agent: Agent, curve: list[dict[str, Any]], metrics: dict[str, Any]) -> dict[str, bytes]:
+    """The run's artefacts as bytes: curve.csv, metrics.json, model.zip."""
+    buf = io.StringIO()
+    pd.DataFrame(curve, columns=list(CURVE_COLUMNS)).to_csv(buf, index=False)
+    with tempfile.TemporaryDirectory() as d:
+        agent.model.save(Path(d) / "model.zip")
+        model = (Path(d) / "model.zip").read_bytes()
+    return {
+        "curve.csv": buf.getvalue().encode(),
+        "metrics.json": (json.dumps(metrics, indent=2, sort_keys=True) + "\n").encode(),
+        "model.zip": model,
+    }

@@ -1,0 +1,58 @@
+"""DVC stage ``train@SCENARIO-METHOD``: one method on one scenario, every seed.
+
+Writes ``data/runs/SCENARIO/METHOD/seed{k}/`` (``curve.csv``, ``metrics.json``,
+``timing.json``, ``model.zip``) and ``data/summary/train/SCENARIO/METHOD/``
+(``metrics.json``: mean/std over seeds; ``curve.csv``: the seed-mean curve, a dvc plot;
+``curve.png``). Seeds run in parallel through Ray (``train.executor``); ``RAY_ADDRESS``
+names a cluster to join instead of a local one. A killed run resumes from
+``data/checkpoints/train/SCENARIO/METHOD/seed{k}/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from taec.methods.experiment import Cell, run_cell
+from taec.params import load_params_or_exit
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one cell; returns the exit code (2 for invalid params or arguments)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", required=True)
+    ap.add_argument("--method", required=True)
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--data", default=Path("data"), type=Path, help="root of data/ paths")
+    args = ap.parse_args(argv)
+    params = load_params_or_exit(args.params)
+    if args.scenario not in params.scenarios.names:
+        print(
+            f"error: --scenario {args.scenario!r} is not in"
+            f" scenarios.names {params.scenarios.names}"
+        )
+        return 2
+    if args.method not in params.methods.names:
+        print(f"error: --method {args.method!r} is not in methods.names {params.methods.names}")
+        return 2
+    d, s, m = args.data, args.scenario, args.method
+    vae = d / "vae" / f"T{params.vae.main_horizon}_z{params.vae.main_latent_dim}" / "model.pt"
+    cell = Cell(
+        scenario=s,
+        method=m,
+        seeds=tuple(params.train.seeds),
+        iterations=params.train.iterations,
+        run_dir=d / "runs" / s / m,
+        summary_dir=d / "summary" / "train" / s / m,
+        checkpoint_root=d / "checkpoints" / "train" / s / m,
+        vae_path=vae if m in ("taec", "flat_taec") else None,
+    )
+    summary = run_cell(cell, params, address=os.environ.get("RAY_ADDRESS", "local"))
+    rates = [r.metrics["final_success_rate"] for r in summary]
+    print(f"train {s}/{m}: final success per seed {rates} -> {cell.run_dir}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

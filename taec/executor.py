@@ -1,0 +1,90 @@
+"""Run independent jobs (the seeds of one experiment cell) locally or on a Ray cluster.
+
+* ``sequential``: one after another in this process (debugging, profiling).
+* ``ray``: one Ray task per job. With ``address="local"`` Ray starts a private
+  single-machine cluster on this machine's cores, bound to 127.0.0.1, and stops it
+  afterwards; any other address (e.g. from ``RAY_ADDRESS``, read by the stage, not here)
+  joins that cluster. Jobs return their artefacts by value, so no shared filesystem is
+  assumed; on a cluster the ``taec`` package must be installed on the workers (or shipped
+  with ``runtime_env``).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Callable, Sequence
+from typing import Any, Literal, TypeVar
+
+__all__ = ["run_jobs"]
+
+J = TypeVar("J")
+R = TypeVar("R")
+
+
+def run_jobs(
+    fn: Callable[..., R],
+    jobs: Sequence[J],
+    *args: Any,
+    executor: Literal["ray", "sequential"] = "ray",
+    cpus_per_job: int = 1,
+    address: str = "local",
+    on_result: Callable[[R], None] | None = None,
+) -> list[R]:
+    """``[fn(job, *args) for job in jobs]``, run by ``executor``; results in job order.
+
+    ``on_result`` is called with each result as soon as it is back (in completion order
+    under Ray), e.g. to log progress. Raises the first job's exception, if any.
+    """
+    if executor == "sequential":
+        out = []
+        for job in jobs:
+            out.append(fn(job, *args))
+            if on_result is not None:
+                on_result(out[-1])
+        return out
+    return _run_ray(fn, jobs, args, cpus_per_job, address, on_result)
+
+
+def _run_ray(
+    fn: Callable[..., R],
+    jobs: Sequence[J],
+    args: tuple[Any, ...],
+    cpus_per_job: int,
+    address: str,
+    on_result: Callable[[R], None] | None,
+) -> list[R]:
+    import ray  # imported here: a sequential run should not pay Ray's import time
+
+    started = not ray.is_initialized()
+    if started:
+        if address == "local":
+            ray.init(
+                address="local",
+                num_cpus=max(os.cpu_count() or 1, cpus_per_job),
+                include_dashboard=False,
+                object_store_memory=256 * 1024**2,
+                _node_ip_address="127.0.0.1",
+                logging_level=logging.WARNING,
+            )
+        else:
+            ray.init(address=address, logging_level=logging.WARNING)
+    try:
+        # max_calls=1: a fresh worker process per job (highway-env keeps process-wide
+        # state per scenario, and a finished run frees its replay buffer).
+        task = ray.remote(num_cpus=cpus_per_job, max_retries=0, max_calls=1)(fn)
+        shared = [ray.put(a) for a in args]
+        refs = [task.remote(job, *shared) for job in jobs]
+        index = {ref: i for i, ref in enumerate(refs)}
+        results: list[Any] = [None] * len(refs)
+        pending = list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            result = ray.get(done[0])
+            results[index[done[0]]] = result
+            if on_result is not None:
+                on_result(result)
+        return results
+    finally:
+        if started:
+            ray.shutdown()

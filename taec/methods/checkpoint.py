@@ -1,0 +1,140 @@
+"""Training checkpoints: model, replay buffer, RNG states and the curve so far.
+
+A checkpoint is a directory swapped in whole (:func:`taec.io.staged_dir`), so a kill
+while writing leaves the previous checkpoint intact:
+
+* ``model.zip``: SB3's own save (weights, optimisers, entropy coefficient, counters);
+* ``buffer/*.npy``: the filled part of the replay buffer, one array per field (SAC);
+* ``rng.pkl``: Python, NumPy, torch and action-space RNG states;
+* ``state.json``: the fingerprint of what is being trained, iterations, env steps,
+  wall time so far and the learning curve so far.
+
+A checkpoint whose fingerprint differs from the run asking for it (other params, other
+decoder) is never resumed.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import random
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+from taec.io import staged_dir
+
+__all__ = [
+    "RunState",
+    "save_checkpoint",
+    "load_state",
+    "restore_buffer",
+    "restore_rng",
+    "remove_checkpoint",
+]
+
+_BUFFER_FIELDS = ("actions", "rewards", "dones", "timeouts")
+
+
+@dataclass
+class RunState:
+    """Where a run stands: what it is, how far it got, and its curve so far."""
+
+    fingerprint: str
+    iterations: int = 0
+    env_steps: int = 0
+    wall_time_s: float = 0.0
+    curve: list[dict[str, Any]] = field(default_factory=list)
+
+
+def _buffer_arrays(model: BaseAlgorithm) -> dict[str, np.ndarray]:
+    """The filled part of an off-policy model's replay buffer, flattened to named arrays."""
+    if not isinstance(model, OffPolicyAlgorithm) or model.replay_buffer is None:
+        return {}
+    buf = model.replay_buffer
+    n = buf.buffer_size if buf.full else buf.pos
+    out: dict[str, np.ndarray] = {}
+    for name in ("observations", "next_observations"):
+        arrays = getattr(buf, name)
+        for key, arr in arrays.items() if isinstance(arrays, dict) else [("", arrays)]:
+            out[f"{name}.{key}" if key else name] = arr[:n]
+    for name in _BUFFER_FIELDS:
+        out[name] = getattr(buf, name)[:n]
+    out["_meta"] = np.array([buf.pos, int(buf.full)], dtype=np.int64)
+    return out
+
+
+def save_checkpoint(directory: Path, model: BaseAlgorithm, state: RunState) -> None:
+    """Write a checkpoint of ``model`` and ``state`` to ``directory``, atomically."""
+    with staged_dir(directory) as tmp:
+        model.save(tmp / "model.zip")
+        arrays = _buffer_arrays(model)
+        if arrays:
+            (tmp / "buffer").mkdir()
+            for name, arr in arrays.items():
+                np.save(tmp / "buffer" / f"{name}.npy", arr)
+        rng = {
+            "python": random.getstate(),
+            "numpy": np.random.get_state(),  # noqa: NPY002  (SB3 samples the buffer with it)
+            "torch": torch.get_rng_state(),
+            "action_space": model.action_space.np_random.bit_generator.state,
+        }
+        (tmp / "rng.pkl").write_bytes(pickle.dumps(rng))
+        (tmp / "state.json").write_text(json.dumps(state.__dict__, indent=1) + "\n")
+
+
+def load_state(directory: Path, fingerprint: str) -> RunState | None:
+    """The saved :class:`RunState`, or None when there is none or it is for another run."""
+    path = directory / "state.json"
+    if not path.exists():
+        return None
+    try:
+        state = RunState(**json.loads(path.read_text()))
+    except (ValueError, TypeError):
+        return None
+    return state if state.fingerprint == fingerprint else None
+
+
+def restore_buffer(directory: Path, model: BaseAlgorithm) -> int:
+    """Refill ``model``'s replay buffer from a checkpoint; return the transitions restored."""
+    bdir = directory / "buffer"
+    if (
+        not isinstance(model, OffPolicyAlgorithm)
+        or model.replay_buffer is None
+        or not bdir.exists()
+    ):
+        return 0
+    buf = model.replay_buffer
+    pos, full = (int(v) for v in np.load(bdir / "_meta.npy"))
+    n = 0
+    for f in sorted(bdir.glob("*.npy")):
+        if f.stem == "_meta":
+            continue
+        arr = np.load(f)
+        name, _, key = f.stem.partition(".")
+        target = getattr(buf, name)
+        target = target[key] if key else target
+        target[: len(arr)] = arr
+        n = len(arr)
+    buf.pos, buf.full = pos, bool(full)
+    return n
+
+
+def restore_rng(directory: Path, model: BaseAlgorithm) -> None:
+    """Restore the Python, NumPy, torch and action-space RNG states of a checkpoint."""
+    rng = pickle.loads((directory / "rng.pkl").read_bytes())  # our own file, never foreign
+    random.setstate(rng["python"])
+    np.random.set_state(rng["numpy"])  # noqa: NPY002
+    torch.set_rng_state(rng["torch"])
+    model.action_space.np_random.bit_generator.state = rng["action_space"]
+
+
+def remove_checkpoint(directory: Path) -> None:
+    """Delete a checkpoint directory (after the run's outputs are final)."""
+    shutil.rmtree(directory, ignore_errors=True)

@@ -1,0 +1,98 @@
+"""SharedFeaturesSAC makes exactly SB3's SAC update, with fewer encoder passes."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+from stable_baselines3 import SAC
+from stable_baselines3.common.logger import configure
+
+from taec.methods.common import BevSpeedExtractor
+from taec.methods.sac_shared import SharedFeaturesSAC
+
+
+class _RandomBev(gym.Env):
+    """A Dict-observation env with random uint8 BEVs; only its spaces matter here."""
+
+    observation_space = spaces.Dict(
+        {
+            "bev": spaces.Box(0, 255, shape=(5, 32, 32), dtype=np.uint8),
+            "speed": spaces.Box(0.0, 15.0, shape=(1,), dtype=np.float32),
+        }
+    )
+    action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+
+    def reset(self, *, seed: int | None = None, options: Any = None) -> tuple[Any, dict]:
+        super().reset(seed=seed)
+        return self.observation_space.sample(), {}
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
+        return self.observation_space.sample(), float(np.sum(action)), False, False, {}
+
+
+def _model(cls: type[SAC]) -> SAC:
+    kwargs = {
+        "features_extractor_class": BevSpeedExtractor,
+        "features_extractor_kwargs": {"features_dim": 16},
+        "share_features_extractor": True,
+        "net_arch": [32, 32],
+    }
+    return cls(
+        "MultiInputPolicy",
+        _RandomBev(),
+        batch_size=16,
+        buffer_size=200,
+        learning_starts=0,
+        ent_coef="auto_0.2",
+        policy_kwargs=kwargs,
+        seed=0,
+        device="cpu",
+    )
+
+
+def test_update_equals_sb3_sac() -> None:
+    ref, fast = _model(SAC), _model(SharedFeaturesSAC)
+    fast.policy.load_state_dict(ref.policy.state_dict())
+    with torch.no_grad():
+        fast.log_ent_coef.copy_(ref.log_ent_coef)
+    rng = np.random.default_rng(0)
+
+    def obs() -> dict[str, np.ndarray]:
+        bev = rng.integers(0, 256, (1, 5, 32, 32), dtype=np.uint8)
+        return {"bev": bev, "speed": rng.random((1, 1)) * 15}
+
+    for _ in range(64):
+        o, nxt = obs(), obs()
+        act, rew, done = rng.uniform(-1, 1, (1, 3)), rng.normal(size=1), rng.random(1) < 0.1
+        for m in (ref, fast):
+            m.replay_buffer.add(o, nxt, act, rew, done, [{}])  # type: ignore[union-attr]
+    for m in (ref, fast):
+        m.set_logger(configure(None, []))
+        np.random.seed(1)  # noqa: NPY002  (SB3 samples the buffer with it)
+        torch.manual_seed(1)
+        m.train(gradient_steps=5, batch_size=16)
+    fast_state = fast.policy.state_dict()
+    for name, a in ref.policy.state_dict().items():
+        b = fast_state[name]
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6, msg=name)
+    assert torch.allclose(ref.log_ent_coef, fast.log_ent_coef)
+    assert fast._n_updates == ref._n_updates == 5
+    # The update did change the weights (the comparison is not vacuous).
+    before = _model(SAC).policy.state_dict()
+    moved = [k for k, v in fast.policy.state_dict().items() if not torch.equal(v, before[k])]
+    assert any("features_extractor" in k for k in moved) and any("qf0" in k for k in moved)
+
+
+def test_needs_a_shared_encoder() -> None:
+    with pytest.raises(ValueError, match="share_features_extractor"):
+        SharedFeaturesSAC(
+            "MultiInputPolicy",
+            _RandomBev(),
+            policy_kwargs={"features_extractor_class": BevSpeedExtractor},
+            device="cpu",
+        )

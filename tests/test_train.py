@@ -1,0 +1,212 @@
+"""Training runs: seeding determinism, resume after a real kill, Ray fan-out, stage errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import torch
+
+from taec.executor import run_jobs
+from taec.methods.experiment import Cell, mean_curve, run_cell
+from taec.methods.run import RunSpec, train_run
+from taec.params import Params
+from taec.vae import SkillVAE, VaeConfig
+from tests.conftest import REPO, run_stage, tiny_dict, write_params
+
+pytestmark = pytest.mark.slow
+
+
+def _params(**train: object) -> Params:
+    d = tiny_dict()
+    d["scenarios"] = {"names": ["highway", "roundabout"], "preview_episodes": 1}
+    d["train"].update(train)
+    return Params.model_validate(d)
+
+
+@pytest.fixture(scope="module")
+def vae_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp("vae") / "model.pt"
+    SkillVAE(VaeConfig.from_params(_params(), 10, 5)).save(path)
+    return path
+
+
+def _spec(tmp: Path, vae: Path, seed: int = 0, method: str = "taec") -> RunSpec:
+    return RunSpec("highway", method, seed, 20, str(tmp / f"ckpt{seed}"), str(vae))
+
+
+def _deterministic(curve: list[dict]) -> list[dict]:
+    return [{k: v for k, v in row.items() if k != "wall_time_s"} for row in curve]
+
+
+def test_same_seed_same_curve_other_seed_other_curve(tmp_path: Path, vae_path: Path) -> None:
+    p = _params()
+    a = train_run(_spec(tmp_path / "a", vae_path), p, progress=False)
+    b = train_run(_spec(tmp_path / "b", vae_path), p, progress=False)
+    c = train_run(_spec(tmp_path / "c", vae_path, seed=1), p, progress=False)
+    assert _deterministic(a.curve) == _deterministic(b.curve)
+    assert a.metrics == b.metrics
+    assert a.files["curve.csv"] != b"" and a.files["model.zip"][:2] == b"PK"
+    assert _deterministic(a.curve) != _deterministic(c.curve)
+    assert [r["iteration"] for r in a.curve] == [0, 10, 20]
+
+
+def _sleep_then(seconds: float, x: int) -> int:
+    time.sleep(seconds)
+    return x * x
+
+
+def test_executors_return_results_in_job_order() -> None:
+    seen: list[int] = []
+    out = run_jobs(_sleep_then, [0.0, 0.0], 3, executor="sequential", on_result=seen.append)
+    assert out == [9, 9] and seen == [9, 9]
+
+
+def test_ray_fans_out_two_seeds_like_sequential_runs(tmp_path: Path, vae_path: Path) -> None:
+    ray_params = _params(seeds=[0, 1], executor="ray")
+    cell = Cell(
+        "highway",
+        "taec",
+        (0, 1),
+        20,
+        tmp_path / "runs",
+        tmp_path / "summary",
+        tmp_path / "ckpt",
+        vae_path,
+    )
+    results = run_cell(cell, ray_params, address="local")
+    assert [r.spec.seed for r in results] == [0, 1]
+    for seed in (0, 1):
+        d = tmp_path / "runs" / f"seed{seed}"
+        assert {p.name for p in d.iterdir()} == {
+            "curve.csv",
+            "metrics.json",
+            "timing.json",
+            "model.zip",
+        }
+    # A Ray worker trains exactly what this process trains for the same seed.
+    local = train_run(_spec(tmp_path / "local", vae_path, seed=1), _params(), progress=False)
+    assert _deterministic(results[1].curve) == _deterministic(local.curve)
+    summary = json.loads((tmp_path / "summary" / "metrics.json").read_text())
+    assert summary["seeds"] == [0, 1] and set(summary["per_seed"]) == {"seed0", "seed1"}
+    assert not (tmp_path / "ckpt" / "seed0").exists()  # removed once outputs are final
+
+
+def test_mean_curve_averages_seeds() -> None:
+    a = pd.DataFrame(
+        {
+            "iteration": [0, 10],
+            "success_rate": [0.0, 1.0],
+            "road_completion": [0.2, 0.4],
+            "mean_return": [1.0, 3.0],
+        }
+    )
+    b = a.assign(success_rate=[0.0, 0.0], road_completion=[0.4, 0.6], mean_return=[3.0, 5.0])
+    m = mean_curve({0: a, 1: b})
+    assert list(m["iteration"]) == [0, 10]
+    assert list(m["success_rate"]) == [0.0, 0.5] and list(m["success_rate_std"]) == [0.0, 0.5]
+    assert list(m["road_completion"]) == pytest.approx([0.3, 0.5])
+
+
+def _stage_setup(tmp_path: Path, vae_path: Path, **train: object) -> tuple[Path, Path]:
+    d = tiny_dict()
+    d["train"].update(train)
+    params = write_params(tmp_path / "params.yaml", d)
+    data = tmp_path / "data"
+    (data / "vae" / "T10_z5").mkdir(parents=True)
+    (data / "vae" / "T10_z5" / "model.pt").write_bytes(vae_path.read_bytes())
+    return params, data
+
+
+def test_killed_run_resumes_from_its_checkpoint(tmp_path: Path, vae_path: Path) -> None:
+    params, data = _stage_setup(tmp_path, vae_path, iterations=60, checkpoint_every=20)
+    args = ["stages/train.py", "--scenario", "roundabout", "--method", "taec"]
+    args += ["--params", str(params), "--data", str(data)]
+    state = data / "checkpoints/train/roundabout/taec/seed0/state.json"
+    proc = subprocess.Popen(
+        [sys.executable, *args],
+        cwd=REPO,
+        env=dict(os.environ, PYTHONPATH=str(REPO)),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 300
+        while not state.exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert state.exists(), "no checkpoint was written"
+        os.kill(proc.pid, signal.SIGKILL)  # a real kill, mid-training
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    saved = json.loads(state.read_text())
+    assert 20 <= saved["iterations"] < 60
+    assert not (data / "runs/roundabout/taec").exists()
+
+    r = run_stage(*args)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert f"resumed at {saved['iterations']}" in r.stdout
+    curve = pd.read_csv(data / "runs/roundabout/taec/seed0/curve.csv")
+    before = pd.DataFrame(saved["curve"])
+    pd.testing.assert_frame_equal(
+        curve.iloc[: len(before)][before.columns], before, check_dtype=False
+    )
+    assert curve["iteration"].iloc[-1] == 60 and curve["iteration"].is_monotonic_increasing
+    assert curve["env_steps"].is_monotonic_increasing
+    timing = json.loads((data / "runs/roundabout/taec/seed0/timing.json").read_text())
+    assert timing["resumed_from_iteration"] == saved["iterations"]
+    assert not state.parent.exists()
+
+
+def test_stage_refuses_unknown_cells_and_bad_params(tmp_path: Path, vae_path: Path) -> None:
+    params, data = _stage_setup(tmp_path, vae_path)
+    r = run_stage(
+        "stages/train.py",
+        "--scenario",
+        "highway",
+        "--method",
+        "taec",
+        "--params",
+        str(params),
+        "--data",
+        str(data),
+    )
+    assert r.returncode == 2 and "scenarios.names" in r.stdout
+    r = run_stage(
+        "stages/ablation.py",
+        "--horizon",
+        "20",
+        "--latent",
+        "2",
+        "--params",
+        str(params),
+        "--data",
+        str(data),
+    )
+    assert r.returncode == 2 and "ablation.horizons" in r.stdout
+    d = tiny_dict()
+    d["train"]["executor"] = "dask"
+    write_params(params, d)
+    r = run_stage(
+        "stages/train.py",
+        "--scenario",
+        "roundabout",
+        "--method",
+        "taec",
+        "--params",
+        str(params),
+        "--data",
+        str(data),
+    )
+    err = r.stdout + r.stderr
+    assert r.returncode == 2 and "train.executor" in err and "'ray'" in err
+    assert not (data / "runs").exists()
