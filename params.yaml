@@ -111,6 +111,7 @@ methods:
   sac: {lr: 0.0003, gamma: 0.99, tau: 0.005, batch_size: 128, buffer_size: 100000,
         learning_starts: 10000, initial_ent_coef: 0.2}
   ppo: {lr: 0.0003, gamma: 0.99, n_steps: 2048, batch_size: 64, n_epochs: 10}
+  overrides: {}          # per method, e.g. {sac_constant: {gamma: 0.9}} (keys of sac / ppo)
 
 # RL runs: budgets in gradient steps, evaluation on fixed seeds disjoint from training.
 train:

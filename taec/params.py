@@ -424,7 +424,42 @@ class MethodParams(_FloatsAccepted):
     features_dim: int = Field(128, ge=2)
     """Output size of the lean BEV + speed encoder."""
     sac: SacParams = Field(default_factory=SacParams)
+    """SAC hyperparameters of taec, flat_taec, sac and sac_constant."""
     ppo: PpoParams = Field(default_factory=PpoParams)
+    overrides: dict[str, dict[str, Any]] = Field(default_factory=dict)
+    """Per-method changes to ``sac`` / ``ppo``, e.g. ``{sac_constant: {gamma: 0.9}}``."""
+
+    def sac_for(self, method: str) -> SacParams:
+        """The SAC hyperparameters of ``method``: ``sac`` with its overrides applied."""
+        return SacParams.model_validate({**self.sac.model_dump(), **self.overrides.get(method, {})})
+
+    def ppo_for(self, method: str = "ppo") -> PpoParams:
+        """The PPO hyperparameters of ``method``: ``ppo`` with its overrides applied."""
+        return PpoParams.model_validate({**self.ppo.model_dump(), **self.overrides.get(method, {})})
+
+    @field_validator("overrides")
+    @classmethod
+    def _overrides(cls, ov: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        for method, changes in ov.items():
+            if method not in _METHOD_NAMES:
+                raise ParamsError(
+                    f"got {method!r}; accepted: {', '.join(_METHOD_NAMES)}", key=method
+                )
+            model: type[BaseModel] = PpoParams if method == "ppo" else SacParams
+            for k in changes:
+                if k not in model.model_fields:
+                    raise ParamsError(
+                        f"unknown key {k!r}; accepted: {', '.join(model.model_fields)}",
+                        key=f"{method}.{k}",
+                    )
+            try:
+                model.model_validate({**model().model_dump(), **changes})
+            except ValidationError as e:
+                err = e.errors()[0]
+                raise ParamsError(
+                    str(err["msg"]), key=f"{method}.{'.'.join(map(str, err['loc']))}"
+                ) from None
+        return ov
 
     @field_validator("names")
     @classmethod

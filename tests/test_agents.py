@@ -81,3 +81,21 @@ def test_learning_curve_rows_every_n_iterations(setting) -> None:  # type: ignor
         assert 0.0 <= r["success_rate"] <= 1.0 and 0.0 <= r["road_completion"] <= 1.0
         assert r["crash_rate"] + r["off_road_rate"] + r["timeout_rate"] + r["success_rate"] == 1.0
         assert r["wall_time_s"] >= 0.0
+
+
+def test_per_method_overrides_reach_the_learner(setting) -> None:  # type: ignore[no-untyped-def]
+    p, vae, env = setting
+    m = p.methods.model_copy(update={"overrides": {"sac_constant": {"gamma": 0.9, "tau": 0.01}}})
+    q = p.model_copy(update={"methods": m})
+    assert make_agent("sac_constant", env, vae, q, seed=0, device="cpu").model.gamma == 0.9
+    model = make_agent("sac", env, vae, q, seed=0, device="cpu").model
+    assert model.gamma == 0.99 and model.tau == 0.005  # type: ignore[attr-defined]
+
+
+def test_sac_methods_use_one_encoding_per_batch(setting) -> None:  # type: ignore[no-untyped-def]
+    from taec.methods.sac_shared import SharedFeaturesSAC
+
+    p, vae, env = setting
+    model = make_agent("taec", env, vae, p, seed=0, device="cpu").model
+    assert isinstance(model, SharedFeaturesSAC)
+    assert model.actor.features_extractor is model.critic.features_extractor

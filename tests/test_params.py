@@ -155,3 +155,43 @@ def test_cli_validates(tmp_path: Path) -> None:
     assert "vehicle.speed_max_mps" in r.stderr
     ok = run_stage("-m", "taec.params", str(REPO / "params.yaml"))
     assert ok.returncode == 0 and "ok" in ok.stdout
+
+
+@pytest.mark.parametrize(
+    ("section", "edit", "expect"),
+    [
+        ("train", {"executor": "dask"}, ["train.executor", "'ray'", "'sequential'"]),
+        ("train", {"cpus_per_run": 0}, ["train.cpus_per_run", "greater than or equal to 1"]),
+        ("ablation", {"horizons": [10, 30]}, ["ablation.horizons", "[30]", "library.horizons"]),
+        ("ablation", {"latent_dims": [10]}, ["ablation.latent_dims", "vae.latent_dims"]),
+        ("methods", {"encoder": "resnet"}, ["methods.encoder", "'lean'", "'nature'"]),
+        ("methods", {"overrides": {"dqn": {}}}, ["methods.overrides.dqn", "sac_constant"]),
+        (
+            "methods",
+            {"overrides": {"sac": {"n_epochs": 3}}},
+            ["methods.overrides.sac.n_epochs", "tau"],
+        ),
+        (
+            "methods",
+            {"overrides": {"ppo": {"gamma": 2.0}}},
+            ["methods.overrides.ppo.gamma", "less"],
+        ),
+    ],
+)
+def test_rl_sections_reject_bad_values(
+    tmp_path: Path, section: str, edit: dict, expect: list[str]
+) -> None:
+    d = tiny_dict()
+    d[section].update(edit)
+    msg = _error(tmp_path, d)
+    for word in expect:
+        assert word in msg, msg
+
+
+def test_method_overrides_apply_to_one_method_only(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["methods"]["overrides"] = {"sac_constant": {"gamma": 0.9}, "ppo": {"n_epochs": 3}}
+    p = load_params(write_params(tmp_path / "params.yaml", d))
+    assert p.methods.sac_for("sac_constant").gamma == 0.9
+    assert p.methods.sac_for("taec").gamma == p.methods.sac.gamma == 0.99
+    assert p.methods.ppo_for().n_epochs == 3 and p.methods.ppo.n_epochs == 2

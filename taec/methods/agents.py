@@ -92,7 +92,7 @@ def make_agent(
     policy_kwargs = policy_kwargs_for(params)
     model: BaseAlgorithm
     if method == "ppo":
-        pp = params.methods.ppo
+        pp = params.methods.ppo_for(method)
         model = PPO(
             "MultiInputPolicy",
             env,
@@ -107,7 +107,7 @@ def make_agent(
         )
         counter = GradientStepCounter(model.policy.optimizer)
     else:
-        sp = params.methods.sac
+        sp = params.methods.sac_for(method)
         policy_kwargs["share_features_extractor"] = True
         model = SharedFeaturesSAC(
             "MultiInputPolicy",
