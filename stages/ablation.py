@@ -43,9 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         vae_path=d / "vae" / name / "model.pt",
         label=f"ablation {ab.scenario} taec {name}",
     )
-    results = run_cell(cell, params, address=os.environ.get("RAY_ADDRESS", "local"))
-    rates = [r.metrics["final_success_rate"] for r in results]
-    print(f"ablation {name}: final success per seed {rates} -> {cell.run_dir}")
+    run_cell(cell, params, address=os.environ.get("RAY_ADDRESS", "local"))
     return 0
 
 

@@ -48,9 +48,7 @@ def main(argv: list[str] | None = None) -> int:
         checkpoint_root=d / "checkpoints" / "train" / s / m,
         vae_path=vae if m in ("taec", "flat_taec") else None,
     )
-    summary = run_cell(cell, params, address=os.environ.get("RAY_ADDRESS", "local"))
-    rates = [r.metrics["final_success_rate"] for r in summary]
-    print(f"train {s}/{m}: final success per seed {rates} -> {cell.run_dir}")
+    run_cell(cell, params, address=os.environ.get("RAY_ADDRESS", "local"))
     return 0
 
 

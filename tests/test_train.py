@@ -169,44 +169,18 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path: Path, vae_path: Path) 
 
 def test_stage_refuses_unknown_cells_and_bad_params(tmp_path: Path, vae_path: Path) -> None:
     params, data = _stage_setup(tmp_path, vae_path)
-    r = run_stage(
-        "stages/train.py",
-        "--scenario",
-        "highway",
-        "--method",
-        "taec",
-        "--params",
-        str(params),
-        "--data",
-        str(data),
-    )
+
+    def stage(name: str, *args: str) -> subprocess.CompletedProcess[str]:
+        return run_stage(f"stages/{name}.py", *args, "--params", str(params), "--data", str(data))
+
+    r = stage("train", "--scenario", "highway", "--method", "taec")
     assert r.returncode == 2 and "scenarios.names" in r.stdout
-    r = run_stage(
-        "stages/ablation.py",
-        "--horizon",
-        "20",
-        "--latent",
-        "2",
-        "--params",
-        str(params),
-        "--data",
-        str(data),
-    )
+    r = stage("ablation", "--horizon", "20", "--latent", "2")
     assert r.returncode == 2 and "ablation.horizons" in r.stdout
     d = tiny_dict()
     d["train"]["executor"] = "dask"
     write_params(params, d)
-    r = run_stage(
-        "stages/train.py",
-        "--scenario",
-        "roundabout",
-        "--method",
-        "taec",
-        "--params",
-        str(params),
-        "--data",
-        str(data),
-    )
+    r = stage("train", "--scenario", "roundabout", "--method", "taec")
     err = r.stdout + r.stderr
     assert r.returncode == 2 and "train.executor" in err and "'ray'" in err
     assert not (data / "runs").exists()

@@ -20,19 +20,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from taec.executor import run_jobs  # noqa: E402
-from taec.io import staged_dir, write_csv, write_json  # noqa: E402
-from taec.methods.checkpoint import remove_checkpoint  # noqa: E402
-from taec.methods.run import RunResult, RunSpec, train_run  # noqa: E402
-from taec.params import Params  # noqa: E402
-from taec.plots import save_figure  # noqa: E402
+from taec.executor import run_jobs
+from taec.io import staged_dir, write_csv, write_json
+from taec.methods.checkpoint import remove_checkpoint
+from taec.methods.run import RunResult, RunSpec, train_run
+from taec.params import Params
+from taec.plots import plt, save_figure  # taec.plots selects the Agg backend
 
 __all__ = ["Cell", "run_cell", "summarise", "mean_curve"]
 
@@ -151,4 +147,10 @@ def run_cell(cell: Cell, params: Params, address: str = "local") -> list[RunResu
         _plot(curves, mean, cell.label or f"{cell.scenario} / {cell.method}", tmp / "curve.png")
     for spec in specs:
         remove_checkpoint(Path(spec.checkpoint_dir))
+    rates = [r.metrics["final_success_rate"] for r in results]
+    print(
+        f"{cell.label or f'{cell.scenario}/{cell.method}'}: final success per seed {rates}"
+        f" -> {cell.run_dir}",
+        flush=True,
+    )
     return results
