@@ -132,6 +132,7 @@ stages:
       - stages/train.py
       - taec/methods
       - taec/envs
+      - taec/recording
       - taec/executor.py
       - taec/vae.py
       - taec/kinematics.py
@@ -148,6 +149,7 @@ stages:
       - train.iterations
       - train.eval_every
       - train.eval_episodes
+      - recording
     outs:
       - data/runs/${item.scenario}/${item.method}:
           persist: true
@@ -174,6 +176,7 @@ stages:
       - stages/ablation.py
       - taec/methods
       - taec/envs
+      - taec/recording
       - taec/executor.py
       - taec/vae.py
       - taec/kinematics.py
@@ -187,6 +190,7 @@ stages:
       - train.eval_every
       - train.eval_episodes
       - ablation
+      - recording
     outs:
       - data/ablation/T${item.horizon}_z${item.latent}:
           persist: true

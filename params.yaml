@@ -132,3 +132,11 @@ ablation:
   latent_dims: [2, 5, 10]
   seeds: [0, 1, 2]
   iterations: 100000
+
+# Rollout recordings: data/runs/S/M/seed{k}/recordings/ (index.parquet, *.mcap, *.rrd).
+recording:
+  enabled: true
+  formats: [mcap, rrd]   # mcap: Foxglove; rrd: the Rerun viewer
+  train_every_episodes: 1  # every k-th training episode, lightweight (no BEV); 0: none
+  bev_every_steps: 1     # evaluation episodes carry the BEV every k steps
+  scene_radius_m: 150.0  # other vehicles recorded within this distance of the ego [m]

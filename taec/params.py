@@ -33,6 +33,7 @@ __all__ = [
     "ExitRouteParams",
     "ScenarioParams",
     "RewardParams",
+    "RecordingParams",
     "BevParams",
     "SacParams",
     "PpoParams",
@@ -503,6 +504,26 @@ class AblationParams(_FloatsAccepted):
     """Gradient steps per run; evaluation and checkpoints follow ``train``."""
 
 
+class RecordingParams(_FloatsAccepted):
+    """Rollout recordings (MCAP for Foxglove, ``.rrd`` for Rerun) of the RL runs."""
+
+    enabled: bool = True
+    """Record evaluation episodes (all of them) and training episodes (at a stride)."""
+    formats: list[Literal["mcap", "rrd"]] = Field(
+        default_factory=lambda: ["mcap", "rrd"],  # type: ignore[arg-type]  # literals
+        min_length=1,
+    )
+    """Which files to write per episode."""
+    train_every_episodes: int = Field(1, ge=0)
+    """Record every k-th training episode, lightweight (no BEV); 0: none."""
+    bev_every_steps: int = Field(1, ge=1)
+    """Evaluation episodes carry the BEV observation every k steps."""
+    scene_radius_m: float = Field(150.0, gt=0)
+    """Other vehicles are recorded while their centre is within this distance of the
+    ego [m]. highway-v0 spreads its 50 vehicles over kilometres: about 4 are within
+    150 m (3x the BEV's view), and boxes dominate a recording's cost."""
+
+
 class Params(_Strict):
     """Everything in params.yaml."""
 
@@ -519,6 +540,7 @@ class Params(_Strict):
     methods: MethodParams = Field(default_factory=MethodParams)
     train: TrainParams = Field(default_factory=TrainParams)
     ablation: AblationParams = Field(default_factory=AblationParams)
+    recording: RecordingParams = Field(default_factory=RecordingParams)
 
     @model_validator(mode="after")
     def _cross(self) -> Self:

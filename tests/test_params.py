@@ -176,13 +176,18 @@ def test_cli_validates(tmp_path: Path) -> None:
             {"overrides": {"ppo": {"gamma": 2.0}}},
             ["methods.overrides.ppo.gamma", "less"],
         ),
+        ("recording", {"formats": ["avi"]}, ["recording.formats", "'mcap'", "'rrd'"]),
+        ("recording", {"formats": []}, ["recording.formats", "at least 1"]),
+        ("recording", {"train_every_episodes": -1}, ["recording.train_every_episodes"]),
+        ("recording", {"scene_radius_m": 0}, ["recording.scene_radius_m", "greater than 0"]),
+        ("recording", {"bev_stride": 2}, ["recording.bev_stride", "bev_every_steps"]),
     ],
 )
 def test_rl_sections_reject_bad_values(
     tmp_path: Path, section: str, edit: dict, expect: list[str]
 ) -> None:
     d = tiny_dict()
-    d[section].update(edit)
+    d.setdefault(section, {}).update(edit)
     msg = _error(tmp_path, d)
     for word in expect:
         assert word in msg, msg

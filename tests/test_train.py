@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import signal
@@ -18,6 +19,7 @@ from taec.executor import run_jobs
 from taec.methods.experiment import Cell, mean_curve, run_cell
 from taec.methods.run import RunSpec, train_run
 from taec.params import Params
+from taec.recording import cli
 from taec.vae import SkillVAE, VaeConfig
 from tests.conftest import REPO, run_stage, tiny_dict, write_params
 
@@ -59,6 +61,23 @@ def test_same_seed_same_curve_other_seed_other_curve(tmp_path: Path, vae_path: P
     assert [r["iteration"] for r in a.curve] == [0, 10, 20]
 
 
+def test_runs_record_every_eval_episode_and_recording_changes_nothing(
+    tmp_path: Path, vae_path: Path
+) -> None:
+    p = _params()
+    a = train_run(_spec(tmp_path / "a", vae_path), p, progress=False)
+    index = pd.read_parquet(io.BytesIO(a.files["recordings/index.parquet"]))
+    evals = index[index["kind"] == "eval"]
+    assert list(evals["iteration"]) == [0, 10, 20]  # 3 evaluations x 1 episode
+    assert (index["kind"] == "train").sum() >= 1 and index["episode_id"].is_unique
+    for row in index.itertuples():
+        assert f"recordings/{row.mcap}" in a.files and f"recordings/{row.rrd}" in a.files
+    off = p.model_copy(update={"recording": p.recording.model_copy(update={"enabled": False})})
+    b = train_run(_spec(tmp_path / "b", vae_path), off, progress=False)
+    assert not any(k.startswith("recordings/") for k in b.files)
+    assert _deterministic(a.curve) == _deterministic(b.curve) and a.metrics == b.metrics
+
+
 def _sleep_then(seconds: float, x: int) -> int:
     time.sleep(seconds)
     return x * x
@@ -91,13 +110,17 @@ def test_ray_fans_out_two_seeds_like_sequential_runs(tmp_path: Path, vae_path: P
             "metrics.json",
             "timing.json",
             "model.zip",
+            "recordings",
         }
+        # the recordings came back from the worker as bytes and all read back
+        assert cli.main(["verify", str(d)]) == 0
     # A Ray worker trains exactly what this process trains for the same seed.
     local = train_run(_spec(tmp_path / "local", vae_path, seed=1), _params(), progress=False)
     assert _deterministic(results[1].curve) == _deterministic(local.curve)
     summary = json.loads((tmp_path / "summary" / "metrics.json").read_text())
     assert summary["seeds"] == [0, 1] and set(summary["per_seed"]) == {"seed0", "seed1"}
     assert not (tmp_path / "ckpt" / "seed0").exists()  # removed once outputs are final
+    assert not (tmp_path / "ckpt" / "seed0-recordings").exists()
 
 
 def test_mean_curve_averages_seeds() -> None:
@@ -165,6 +188,13 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path: Path, vae_path: Path) 
     timing = json.loads((data / "runs/roundabout/taec/seed0/timing.json").read_text())
     assert timing["resumed_from_iteration"] == saved["iterations"]
     assert not state.parent.exists()
+    # recordings: what the killed segment wrote after its checkpoint was dropped, then
+    # recorded again; every evaluation appears exactly once and every file reads back
+    index = pd.read_parquet(data / "runs/roundabout/taec/seed0/recordings/index.parquet")
+    assert index["episode_id"].is_unique
+    assert list(index[index["kind"] == "eval"]["iteration"]) == list(range(0, 61, 10))
+    assert cli.main(["verify", str(data / "runs/roundabout/taec/seed0")]) == 0
+    assert not (state.parent.parent / "seed0-recordings").exists()
 
 
 def test_stage_refuses_unknown_cells_and_bad_params(tmp_path: Path, vae_path: Path) -> None:

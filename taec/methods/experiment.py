@@ -4,7 +4,8 @@ Used by the ``train@scenario-method`` and ``ablation@T-z`` stages. The seeds run
 :func:`taec.executor.run_jobs`; each seed's artefacts come back as bytes and the driver
 writes them, so the runs may execute anywhere. Outputs:
 
-* ``run_dir/seed{k}/``: ``curve.csv``, ``metrics.json``, ``timing.json``, ``model.zip``;
+* ``run_dir/seed{k}/``: ``curve.csv``, ``metrics.json``, ``timing.json``, ``model.zip``
+  and ``recordings/`` (``index.parquet``, one ``.mcap`` and one ``.rrd`` per episode);
 * ``summary_dir/metrics.json``: mean and std over seeds of the final figures, plus each
   seed's (a DVC metrics file);
 * ``summary_dir/curve.csv``: the seed-mean curve with std bands (a DVC plot), and
@@ -139,6 +140,7 @@ def run_cell(cell: Cell, params: Params, address: str = "local") -> list[RunResu
             seed_dir = tmp / f"seed{r.spec.seed}"
             seed_dir.mkdir()
             for name, blob in r.files.items():
+                (seed_dir / name).parent.mkdir(parents=True, exist_ok=True)
                 (seed_dir / name).write_bytes(blob)
     mean = mean_curve(curves)
     with staged_dir(cell.summary_dir) as tmp:
@@ -147,6 +149,7 @@ def run_cell(cell: Cell, params: Params, address: str = "local") -> list[RunResu
         _plot(curves, mean, cell.label or f"{cell.scenario} / {cell.method}", tmp / "curve.png")
     for spec in specs:
         remove_checkpoint(Path(spec.checkpoint_dir))
+        remove_checkpoint(spec.recordings_dir)
     rates = [r.metrics["final_success_rate"] for r in results]
     print(
         f"{cell.label or f'{cell.scenario}/{cell.method}'}: final success per seed {rates}"

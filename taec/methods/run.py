@@ -45,6 +45,7 @@ from taec.methods.common import GradientStepCounter
 from taec.methods.evaluate import eval_seeds, evaluate
 from taec.methods.sac_shared import SharedFeaturesSAC
 from taec.params import Params
+from taec.recording.session import RunRecordings
 from taec.vae import SkillVAE
 
 __all__ = ["RunSpec", "RunResult", "EvalEveryIterations", "learn_with_curve", "train_run"]
@@ -74,6 +75,12 @@ class RunSpec:
     vae_path: str | None = None
     """The frozen skill decoder (``model.pt``); needed by ``taec`` and ``flat_taec``."""
     label: str = ""
+
+    @property
+    def recordings_dir(self) -> Path:
+        """Where the run's recordings accumulate while it trains (next to its checkpoint)."""
+        ckpt = Path(self.checkpoint_dir)
+        return ckpt.with_name(ckpt.name + "-recordings")
 
     @property
     def name(self) -> str:
@@ -242,6 +249,30 @@ def _final_metrics(curve: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+def _recordings(
+    spec: RunSpec, params: Params, fingerprint: str, state: RunState | None
+) -> RunRecordings | None:
+    """The run's recorders (None when recording is off); a resume keeps its checkpoint's."""
+    if not params.recording.enabled:
+        return None
+    meta = {
+        "scenario": spec.scenario,
+        "method": spec.method,
+        "seed": spec.seed,
+        "params_hash": fingerprint,
+        "dt_s": params.vehicle.dt_s,
+    }
+    resume = state.iterations if state is not None else None
+    return RunRecordings(spec.recordings_dir, params.recording, meta, resume)
+
+
+def _checkpoint(ckpt: Path, model: Any, state: RunState, recordings: RunRecordings | None) -> None:
+    """Index the recordings so far, then save the checkpoint."""
+    if recordings is not None:
+        recordings.writer.flush_index()
+    save_checkpoint(ckpt, model, state)
+
+
 def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult:
     """Train ``spec`` to its iteration budget, resuming a matching checkpoint.
 
@@ -255,14 +286,19 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
     ckpt = Path(spec.checkpoint_dir)
     fingerprint = run_fingerprint(spec, params)
     vae = SkillVAE.load(spec.vae_path) if spec.vae_path else None
+    state = load_state(ckpt, fingerprint)
+    recordings = _recordings(spec, params, fingerprint, state)
     scenario, eval_scenario = (
         make_scenario(spec.scenario, params),
         make_scenario(spec.scenario, params),
     )
+    train_env: gym.Env = scenario if recordings is None else recordings.wrap_train(scenario)
+    eval_base: gym.Env = (
+        eval_scenario if recordings is None else recordings.wrap_eval(eval_scenario)
+    )
     try:
-        agent = make_agent(spec.method, scenario, vae, params, seed=spec.seed, device=device)
-        eval_env = method_env(spec.method, eval_scenario, vae, params)
-        state = load_state(ckpt, fingerprint)
+        agent = make_agent(spec.method, train_env, vae, params, seed=spec.seed, device=device)
+        eval_env = method_env(spec.method, eval_base, vae, params)
         resumed = 0
         if state is not None:
             agent = _resume(agent, ckpt, agent.env, device)
@@ -271,6 +307,8 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
             agent.model.env.seed(spec.seed * 1_000_003 + agent.model.num_timesteps)  # type: ignore[union-attr]
         else:
             state = RunState(fingerprint=fingerprint)
+        if recordings is not None:
+            recordings.bind(lambda: agent.iterations.count)
         bar = tqdm(
             total=spec.iterations,
             initial=resumed,
@@ -288,7 +326,7 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
             params.train.eval_episodes,
             state=state,
             checkpoint_every=params.train.checkpoint_every,
-            checkpoint=lambda s: save_checkpoint(ckpt, model, s),
+            checkpoint=lambda s: _checkpoint(ckpt, model, s, recordings),
             progress=bar,
         )
         if agent.iterations.count < spec.iterations:
@@ -313,6 +351,8 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
         "device": device,
     }
     files = _files(agent, cb.curve, metrics)
+    if recordings is not None:
+        files.update(recordings.files())
     files["timing.json"] = (json.dumps(timing, indent=2, sort_keys=True) + "\n").encode()
     return RunResult(spec, cb.curve, metrics, files, resumed)
 

@@ -20,6 +20,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
+from taec.recording.episode import find_recorder
 from taec.vae import SkillVAE
 
 __all__ = ["LatentSkillWrapper", "ActionRepeatWrapper", "skill_to_world"]
@@ -87,6 +88,7 @@ class LatentSkillWrapper(_MultiStep):
         self._scale = np.array([bike.accel_max_mps2, bike.steer_max_rad])
         self.last_plan: np.ndarray | None = None
         """World-frame decoded states ``(T + 1, 4)`` of the latest decision."""
+        self._recorder = find_recorder(env)
 
     def _ego(self) -> Any:
         """The controlled highway-env vehicle of the wrapped ScenarioEnv."""
@@ -106,6 +108,8 @@ class LatentSkillWrapper(_MultiStep):
         controls, states = self.decode(np.asarray(action, dtype=np.float64))
         ego = self._ego()
         self.last_plan = skill_to_world(states, ego.position[0], ego.position[1], ego.heading)
+        if self._recorder is not None:  # draw the skill where it was planned
+            self._recorder.note_plan(self.last_plan)
         normalised = (controls / self._scale).astype(np.float32)[: self.execute_steps]
         obs, r, term, trunc, info = self._run(normalised)
         info["skill_plan_world"] = self.last_plan

@@ -1,0 +1,97 @@
+"""The recordings of one training run: what to record, under which names.
+
+* **Evaluation episodes**: every one, with the BEV every ``bev_every_steps`` steps;
+  named ``eval-it{iteration}-seed{episode seed}``.
+* **Training episodes**: every ``train_every_episodes``-th, lightweight (no BEV); named
+  ``train-it{iteration}-ep{n}``, n counting the run's training episodes (a resumed run
+  continues after the last one its checkpoint indexed, so names never repeat).
+
+Files go to ``directory`` as they are made; the index is rewritten at every checkpoint,
+so a resumed run keeps what was recorded up to its checkpoint and records the rest again.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+from taec.params import RecordingParams
+from taec.recording.episode import EpisodeRecorder
+from taec.recording.writer import RecordingWriter
+
+__all__ = ["RunRecordings"]
+
+
+class RunRecordings:
+    """Recorders for a run's training and evaluation envs, writing into one directory.
+
+    Args:
+        directory: where the files and ``index.parquet`` go while the run trains.
+        params: the ``recording`` section.
+        meta: metadata of every episode (scenario, method, seed, params hash).
+        resume_iteration: the checkpoint's iteration when resuming, else None.
+    """
+
+    def __init__(
+        self,
+        directory: str | Path,
+        params: RecordingParams,
+        meta: dict[str, Any],
+        resume_iteration: int | None = None,
+    ) -> None:
+        self.params, self.meta = params, dict(meta)
+        self.writer = RecordingWriter(directory, params.formats, resume_iteration)
+        self.iteration: Callable[[], int] = lambda: 0
+        done = [r["episode_index"] for r in self.writer.rows if r["kind"] == "train"]
+        self._train_episodes = max(done) + 1 if done else 0
+        self._eval_episodes: dict[int, int] = {}
+
+    def bind(self, iteration: Callable[[], int]) -> None:
+        """Where the current iteration (gradient steps so far) comes from."""
+        self.iteration = iteration
+
+    def _train_context(self, seed: int | None) -> dict[str, Any]:
+        every = self.params.train_every_episodes
+        n, self._train_episodes = self._train_episodes, self._train_episodes + 1
+        it = self.iteration()
+        return {
+            "record": every > 0 and n % every == 0,
+            "bev": False,
+            "kind": "train",
+            "iteration": it,
+            "episode_index": n,
+            "episode_id": f"train-it{it:07d}-ep{n:06d}",
+        }
+
+    def _eval_context(self, seed: int | None) -> dict[str, Any]:
+        it = self.iteration()
+        n = self._eval_episodes[it] = self._eval_episodes.get(it, -1) + 1
+        return {
+            "record": True,
+            "episode_index": n,
+            "bev": True,
+            "kind": "eval",
+            "iteration": it,
+            "episode_id": f"eval-it{it:07d}-seed{-1 if seed is None else seed}",
+        }
+
+    def wrap_train(self, env: gym.Env) -> gym.Env:
+        """``env`` (a ScenarioEnv) recording training episodes."""
+        r = self.params.scene_radius_m
+        return EpisodeRecorder(env, self.writer, self.meta, self._train_context, radius_m=r)
+
+    def wrap_eval(self, env: gym.Env) -> gym.Env:
+        """``env`` (a ScenarioEnv) recording every evaluation episode, with the BEV."""
+        p = self.params
+        return EpisodeRecorder(
+            env, self.writer, self.meta, self._eval_context, p.bev_every_steps, p.scene_radius_m
+        )
+
+    def files(self) -> dict[str, bytes]:
+        """Every file, index included, as ``{"recordings/<name>": bytes}``."""
+        self.writer.flush_index()
+        d = self.writer.directory
+        return {f"recordings/{p.name}": p.read_bytes() for p in sorted(d.iterdir()) if p.is_file()}

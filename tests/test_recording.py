@@ -1,0 +1,187 @@
+"""Recordings: both formats read back whole, counts match the steps, bad files are caught."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from taec.envs.scenarios import make_scenario
+from taec.methods.agents import method_env
+from taec.params import Params
+from taec.recording import cli
+from taec.recording.episode import EpisodeLog
+from taec.recording.index import read_index
+from taec.recording.scene import to_display
+from taec.recording.session import RunRecordings
+from taec.recording.verify import RecordingError, read_mcap, read_rrd, rrd_verify_cli
+from taec.recording.writer import RecordingWriter
+from taec.vae import SkillVAE, VaeConfig
+from tests.conftest import tiny_dict
+
+META = {"scenario": "highway", "method": "taec", "seed": 3, "params_hash": "abc123"}
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[EpisodeLog]]:
+    """Two evaluation episodes of taec on highway (random decoder), BEV every 3 steps."""
+    d = tiny_dict()
+    d["recording"] = {"bev_every_steps": 3, "scene_radius_m": 40.0}
+    params = Params.model_validate(d)
+    torch.manual_seed(0)
+    vae = SkillVAE(VaeConfig.from_params(params, 10, 5))
+    out = tmp_path_factory.mktemp("rec") / "recordings"
+    recs = RunRecordings(out, params.recording, META)
+    logs: list[EpisodeLog] = []
+    writer = recs.writer
+    recs.writer = lambda log: (logs.append(log), writer(log))  # type: ignore[assignment]
+    recs.bind(lambda: 40)
+    env = method_env("taec", recs.wrap_eval(make_scenario("highway", params)), vae, params)
+    rng = np.random.default_rng(0)
+    for seed in (1_000_000, 1_000_001):
+        env.reset(seed=seed)
+        while True:
+            *_, term, trunc, _ = env.step(rng.uniform(-0.5, 0.5, 5))
+            if term or trunc:
+                break
+    env.close()
+    recs.writer = writer
+    recs.writer.flush_index()
+    return out, logs
+
+
+def test_mcap_reads_back_with_one_box_per_vehicle_each_step(recorded) -> None:
+    out, logs = recorded
+    for log in logs:
+        m = read_mcap(out / f"{log.episode_id}.mcap")
+        n = len(log.frames)
+        assert n == log.outcome["steps"] + 1 > 1
+        for topic in ("/scene", "/tf", "/ego", "/reward"):
+            assert m.messages[topic] == n, topic
+        assert m.messages["/road"] == 1
+        assert m.vehicles_per_step == [1 + len(f.others) for f in log.frames]
+        decisions = sum(f.plan is not None for f in log.steps)
+        assert m.messages["/plan"] == decisions == math.ceil(log.outcome["steps"] / 10)
+        assert m.messages["/bev/ch0"] == m.messages["/bev/ch4"] == len(range(0, n, 3))
+        assert m.schemas["/scene"] == "foxglove.SceneUpdate"
+        assert m.schemas["/ego"] == "taec.EgoState"
+        assert m.metadata["run"]["params_hash"] == "abc123"
+        assert m.metadata["run"]["iteration"] == "40"
+        assert m.metadata["run"]["episode_seed"] in ("1000000", "1000001")
+        assert m.metadata["outcome"]["termination"] == str(log.outcome["termination"])
+
+
+def test_rrd_reads_back_with_the_expected_entities_and_steps(recorded) -> None:
+    out, logs = recorded
+    for log in logs:
+        path = out / f"{log.episode_id}.rrd"
+        r = read_rrd(path)
+        n = len(log.frames)
+        assert r.recording_id == log.episode_id and r.application_id == "taec"
+        for entity in ("/world/ego", "/world/vehicles", "/speed", "/controls/steering"):
+            assert r.rows[entity] == n, entity
+            assert r.steps[entity] == set(range(n)), entity
+        assert r.rows["/world/road/edges"] == 1 and r.rows["/world/route"] == 1
+        assert r.rows["/world/plan"] == sum(f.plan is not None for f in log.steps)
+        assert r.rows["/bev"] == len(range(0, n, 3))
+        assert r.properties["run"]["seed"] == 3
+        assert r.properties["outcome"]["steps"] == log.outcome["steps"]
+        assert "1 file verified without error" in rrd_verify_cli(path)
+
+
+def test_recorded_boxes_and_controls_are_the_simulated_ones(recorded) -> None:
+    _, logs = recorded
+    log = logs[0]
+    first = log.steps[0]
+    # controls come from the ego's executed action, within the vehicle limits
+    assert all(
+        abs(f.accel_mps2) <= 5.0 + 1e-9 and abs(f.steer_rad) <= math.pi / 4 + 1e-9
+        for f in log.steps
+    )
+    # the trajectory is continuous: no step moves the ego more than v_max * dt (+ slack)
+    xy = np.stack([f.ego[:2] for f in log.frames])
+    assert np.all(np.linalg.norm(np.diff(xy, axis=0), axis=1) <= 15.0 * 0.1 + 1e-6)
+    assert first.step == 1 and log.initial.step == 0
+    # other vehicles: exactly those within scene_radius_m (40 m here) of the ego
+    for f in log.frames:
+        assert np.all(np.hypot(*(f.others[:, :2] - f.ego[:2]).T) <= 40.0)
+    assert any(len(f.others) for f in log.frames)
+    assert log.road.route.shape[1] == 2 and len(log.road.edges) >= 2 * len(log.road.centres)
+
+
+def test_display_frame_matches_highway_env_screen() -> None:
+    # highway-env draws +y down: a car at +y with heading 0 is on the ego's right on
+    # screen. In the display frame (y up) it must be below (negative Y), i.e. still right.
+    xy, yaw = to_display(np.array([[10.0, 4.0]]), np.array([0.3]))
+    np.testing.assert_allclose(xy, [[10.0, -4.0]])
+    np.testing.assert_allclose(yaw, [-0.3])  # clockwise on screen stays clockwise
+
+
+def test_truncated_files_are_detected(recorded, tmp_path: Path) -> None:
+    out, logs = recorded
+    for suffix, reader in ((".mcap", read_mcap), (".rrd", read_rrd)):
+        data = (out / f"{logs[0].episode_id}{suffix}").read_bytes()
+        for cut in (len(data) // 2, len(data) - 1):
+            bad = tmp_path / f"cut{cut}{suffix}"
+            bad.write_bytes(data[:cut])
+            with pytest.raises(RecordingError):
+                reader(bad)
+    bad = tmp_path / "half.rrd"
+    data = (out / f"{logs[0].episode_id}.rrd").read_bytes()
+    bad.write_bytes(data[: len(data) // 2])
+    with pytest.raises(RecordingError):
+        rrd_verify_cli(bad)
+
+
+def test_a_failed_write_leaves_no_file(recorded, tmp_path: Path, monkeypatch) -> None:
+    _, logs = recorded
+
+    def boom(log, path) -> None:
+        Path(path).write_bytes(b"half")
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr("taec.recording.writer.write_rrd", boom)
+    w = RecordingWriter(tmp_path / "r")
+    with pytest.raises(RuntimeError, match="disk full"):
+        w(logs[0])
+    leftovers = sorted(p.name for p in (tmp_path / "r").iterdir())
+    assert leftovers == [f"{logs[0].episode_id}.mcap"]  # complete; no .rrd, no temp file
+
+
+def test_resumed_writer_keeps_only_what_its_checkpoint_indexed(recorded, tmp_path: Path) -> None:
+    _, logs = recorded
+    w = RecordingWriter(tmp_path / "r")
+    early, late = logs
+    early.meta["iteration"], late.meta["iteration"] = 20, 40
+    w(early)
+    w.flush_index()
+    w(late)  # written after the checkpoint's index: a killed segment's episode
+    w2 = RecordingWriter(tmp_path / "r", keep_until_iteration=20)
+    assert [r["episode_id"] for r in w2.rows] == [early.episode_id]
+    assert sorted(p.name for p in (tmp_path / "r").iterdir()) == sorted(
+        ["index.parquet", f"{early.episode_id}.mcap", f"{early.episode_id}.rrd"]
+    )
+    early.meta["iteration"] = late.meta["iteration"] = 40
+
+
+def test_cli_lists_opens_and_verifies(recorded, capsys) -> None:
+    out, logs = recorded
+    index = read_index(out.parent)
+    assert len(index) == 2 and set(index["kind"]) == {"eval"}
+    assert list(index["steps"]) == [log.outcome["steps"] for log in logs]
+    assert cli.main(["list", str(out.parent)]) == 0
+    assert logs[0].episode_id in capsys.readouterr().out
+    end = str(logs[0].outcome["termination"])
+    assert cli.main(["list", str(out.parent), "--termination", end, "--last-eval"]) == 0
+    assert cli.main(["list", str(out.parent), "--kind", "train"]) == 1
+    capsys.readouterr()
+    assert cli.main(["open", logs[0].episode_id, str(out.parent), "--web"]) == 0
+    cmd = capsys.readouterr().out.strip()
+    assert cmd.startswith("rerun --serve-web --bind 127.0.0.1 ") and cmd.endswith(".rrd")
+    assert Path(cmd.split()[-1]).exists()
+    assert cli.main(["verify", str(out.parent)]) == 0
+    assert "2 of 2 episode(s) verified" in capsys.readouterr().out
+    assert cli.main(["list", str(out.parent / "nowhere")]) == 2
