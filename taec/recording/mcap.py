@@ -35,6 +35,7 @@ from foxglove.channels import FrameTransformChannel, RawImageChannel, SceneUpdat
 from foxglove.messages import (
     Color,
     CubePrimitive,
+    Duration,
     FrameTransform,
     LinePrimitive,
     Point3,
@@ -48,7 +49,7 @@ from foxglove.messages import (
 )
 
 from taec.recording.episode import EpisodeLog, StepRecord
-from taec.recording.scene import to_display
+from taec.recording.scene import RoadLines, to_display
 
 __all__ = ["write_mcap", "EGO_SCHEMA", "REWARD_SCHEMA", "TOPICS"]
 
@@ -131,31 +132,51 @@ def _line(points: np.ndarray, color: Color, thickness: float, z: float = 0.0) ->
     )
 
 
+_ROAD_CACHE: dict[int, tuple[RoadLines, SceneUpdate]] = {}
+
+
 def _road_update(log: EpisodeLog) -> SceneUpdate:
+    """The static road as one scene entity; built once per road (the recorder reuses them)."""
     road = log.road
+    hit = _ROAD_CACHE.get(id(road))
+    if hit is not None and hit[0] is road:
+        return hit[1]
     lines = [_line(p, _CENTRE, 0.1) for p in road.centres]
     lines += [_line(p, _EDGE, 0.15) for p in road.edges]
     lines.append(_line(road.route, _ROUTE, 0.5, z=0.02))
     entity = SceneEntity(timestamp=_stamp(0.0), frame_id="world", id="road", lines=lines)
-    return SceneUpdate(entities=[entity])
+    update = SceneUpdate(entities=[entity])
+    if len(_ROAD_CACHE) > 32:
+        _ROAD_CACHE.clear()
+    _ROAD_CACHE[id(road)] = (road, update)  # holding ``road`` keeps its id from being reused
+    return update
 
 
-def _scene_update(f: StepRecord, trail: np.ndarray) -> SceneUpdate:
+def _scene_update(f: StepRecord, prev_xy: np.ndarray | None, trail_s: float) -> SceneUpdate:
+    """The ego box, one trail segment (kept ``trail_s`` seconds) and the other vehicles.
+
+    The trail is one short line entity per step with a lifetime, so Foxglove draws the
+    last ``trail_s`` seconds of path while each message carries only two points.
+    """
     ts = _stamp(f.time_s)
-    ego = SceneEntity(
-        timestamp=ts,
-        frame_id="world",
-        id="ego",
-        cubes=_cubes(f.ego[None], _EGO),
-        lines=[_line(trail, _EGO, 0.2, z=0.05)] if len(trail) > 1 else [],
-    )
-    others = SceneEntity(
-        timestamp=ts, frame_id="world", id="vehicles", cubes=_cubes(f.others, _OTHER)
-    )
-    return SceneUpdate(entities=[ego, others])
+    entities = [
+        SceneEntity(timestamp=ts, frame_id="world", id="ego", cubes=_cubes(f.ego[None], _EGO)),
+        SceneEntity(timestamp=ts, frame_id="world", id="vehicles", cubes=_cubes(f.others, _OTHER)),
+    ]
+    if prev_xy is not None:
+        entities.append(
+            SceneEntity(
+                timestamp=ts,
+                frame_id="world",
+                id=f"trail/{f.step}",
+                lifetime=Duration.from_secs(trail_s),
+                lines=[_line(np.stack([prev_xy, f.ego[:2]]), _EGO, 0.2, z=0.05)],
+            )
+        )
+    return SceneUpdate(entities=entities)
 
 
-def write_mcap(log: EpisodeLog, path: str | Path, trail_steps: int = 50) -> None:
+def write_mcap(log: EpisodeLog, path: str | Path, trail_s: float = 5.0) -> None:
     """Write ``log`` to ``path`` (call through :mod:`taec.recording.writer` for atomicity)."""
     ctx = foxglove.Context()
     writer = foxglove.open_mcap(str(path), allow_overwrite=True, context=ctx)
@@ -174,7 +195,8 @@ def write_mcap(log: EpisodeLog, path: str | Path, trail_steps: int = 50) -> None
         dt = frames[1].time_s / frames[1].step if len(frames) > 1 else 0.1
         for i, f in enumerate(frames):
             t = _ns(f.time_s)
-            scene.log(_scene_update(f, ego_xy[max(0, i - trail_steps) : i + 1]), log_time=t)
+            prev = ego_xy[i - 1] if i > 0 else None
+            scene.log(_scene_update(f, prev, trail_s), log_time=t)
             xy, yaw = to_display(f.ego[:2], f.ego[2])
             tf.log(
                 FrameTransform(

@@ -33,7 +33,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from taec.recording.episode import EpisodeLog
-from taec.recording.scene import to_display
+from taec.recording.scene import RoadLines, to_display
 
 __all__ = ["write_rrd", "default_blueprint", "TRAIL_STEPS", "APP_ID"]
 
@@ -84,6 +84,28 @@ def _strips3d(lines: list[np.ndarray], z: float = 0.0) -> list[np.ndarray]:
     return [np.column_stack([to_display(p), np.full(len(p), z)]) for p in lines]
 
 
+_ROAD_CACHE: dict[int, tuple[RoadLines, list[tuple[str, rr.LineStrips3D]]]] = {}
+
+
+def _road_archetypes(road: RoadLines) -> list[tuple[str, rr.LineStrips3D]]:
+    """The static road entities; built once per road (the recorder reuses its roads)."""
+    hit = _ROAD_CACHE.get(id(road))
+    if hit is not None and hit[0] is road:
+        return hit[1]
+    out = [
+        (entity, rr.LineStrips3D(_strips3d(lines, z), colors=rgba, radii=radius))
+        for entity, lines, z, rgba, radius in (
+            ("world/road/centres", road.centres, 0.0, (90, 90, 90), 0.05),
+            ("world/road/edges", road.edges, 0.0, (220, 220, 220), 0.08),
+            ("world/route", [road.route], 0.02, ROUTE_RGBA, 0.25),
+        )
+    ]
+    if len(_ROAD_CACHE) > 32:
+        _ROAD_CACHE.clear()
+    _ROAD_CACHE[id(road)] = (road, out)  # holding ``road`` keeps its id from being reused
+    return out
+
+
 def _plan_strip(plan: np.ndarray) -> np.ndarray:
     """A world-frame plan ``(T + 1, 4)`` as a display-frame strip ``(T + 1, 3)``."""
     return np.column_stack([to_display(plan[:, :2]), np.full(len(plan), 0.1)])
@@ -99,15 +121,8 @@ def write_rrd(log: EpisodeLog, path: str | Path) -> None:
     rec.send_property("run", rr.AnyValues(**run))
     rec.send_property("outcome", rr.AnyValues(**outcome))
 
-    road = log.road
-    for entity, lines, z, rgba, radius in (
-        ("world/road/centres", road.centres, 0.0, (90, 90, 90), 0.05),
-        ("world/road/edges", road.edges, 0.0, (220, 220, 220), 0.08),
-        ("world/route", [road.route], 0.02, ROUTE_RGBA, 0.25),
-    ):
-        rec.log(
-            entity, rr.LineStrips3D(_strips3d(lines, z), colors=rgba, radii=radius), static=True
-        )
+    for entity, archetype in _road_archetypes(log.road):
+        rec.log(entity, archetype, static=True)
 
     frames = log.frames
     steps = np.array([f.step for f in frames], dtype=np.int64)
