@@ -105,6 +105,12 @@ def test_recorded_boxes_and_controls_are_the_simulated_ones(recorded) -> None:
     xy = np.stack([f.ego[:2] for f in log.frames])
     assert np.all(np.linalg.norm(np.diff(xy, axis=0), axis=1) <= 15.0 * 0.1 + 1e-6)
     assert first.step == 1 and log.initial.step == 0
+    # each decoded skill starts where the ego was when it was decided (drawn in place)
+    frames = log.frames
+    for f in log.steps:
+        if f.plan is not None:
+            before = frames[f.step - 1]
+            np.testing.assert_allclose(f.plan[0, :3], before.ego[:3], atol=1e-6)
     # other vehicles: exactly those within scene_radius_m (40 m here) of the ego
     for f in log.frames:
         assert np.all(np.hypot(*(f.others[:, :2] - f.ego[:2]).T) <= 40.0)
