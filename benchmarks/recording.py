@@ -7,7 +7,13 @@ the 5-channel BEV every step). Each way runs ``--repeats`` times, interleaved, a
 fastest is kept. It prints rollout wall time, the overhead of each recorded way against
 the unrecorded one (goal: <= 10 %) and megabytes per episode of each format.
 
+With ``--train-iterations N`` it then measures recording where it runs in practice:
+``taec`` learning N iterations on highway (after 100 random decisions, not timed), its
+training env recorded lightweight or not, interleaved, fastest of ``--repeats``. The
+rollouts are identical either way (recording draws no random numbers).
+
     PYTHONPATH=. python benchmarks/recording.py [--episodes 3] [--repeats 3]
+        [--train-iterations 200]
 """
 
 from __future__ import annotations
@@ -39,6 +45,45 @@ def _rollouts(env, base, seeds: list[int]) -> int:  # type: ignore[no-untyped-de
     return steps
 
 
+def training_overhead(iterations: int, repeats: int) -> None:
+    """taec learning on highway, training episodes recorded lightweight or not."""
+    import torch
+
+    from taec.methods.agents import make_agent
+    from taec.vae import SkillVAE
+
+    params = load_params("params.yaml")
+    sac = params.methods.sac.model_copy(update={"learning_starts": 100})
+    params = params.model_copy(update={"methods": params.methods.model_copy(update={"sac": sac})})
+    vae = SkillVAE.load("data/vae/T10_z5/model.pt")
+    meta = {"scenario": "highway", "method": "taec", "seed": 0, "params_hash": "bench"}
+    best: dict[str, float] = {}
+    episodes = 0
+    for _ in range(repeats):
+        for way in ("none", "light"):
+            torch.manual_seed(0)
+            tmp = Path(tempfile.mkdtemp(prefix="taec-bench-rec-"))
+            env = make_scenario("highway", params)
+            recs = RunRecordings(tmp, params.recording, meta)
+            wrapped = env if way == "none" else recs.wrap_train(env)
+            agent = make_agent("taec", wrapped, vae, params, seed=0, device="cpu")
+            counter = agent.iterations
+            recs.bind(lambda c=counter: c.count)  # type: ignore[misc]
+            agent.model.learn(total_timesteps=sac.learning_starts)
+            t0 = time.perf_counter()
+            agent.model.learn(total_timesteps=iterations, reset_num_timesteps=False)
+            best[way] = min(best.get(way, float("inf")), time.perf_counter() - t0)
+            if way == "light":
+                episodes = len(list(tmp.glob("*.mcap")))
+            env.close()
+            shutil.rmtree(tmp, ignore_errors=True)
+    over = 100 * (best["light"] / best["none"] - 1)
+    print(
+        f"taec learning on highway, {iterations} iterations: not recorded {best['none']:.1f} s, "
+        f"recorded {best['light']:.1f} s ({episodes} training episodes): overhead {over:+.1f}%"
+    )
+
+
 def main() -> None:
     """Print the table (see the module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -46,6 +91,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scenarios", nargs="+", default=["highway", "roundabout", "intersection"])
     ap.add_argument("--header", action=argparse.BooleanOptionalAction, default=True)
+    ap.add_argument("--train-iterations", type=int, default=0, help="0: skip the training part")
     args = ap.parse_args()
     if args.header:
         print(
@@ -58,6 +104,14 @@ def main() -> None:
             cmd = [sys.executable, __file__, "--scenarios", name, "--no-header"]
             cmd += ["--episodes", str(args.episodes), "--repeats", str(args.repeats)]
             subprocess.run(cmd, check=True)
+        if args.train_iterations:
+            cmd = [sys.executable, __file__, "--scenarios", "highway", "--no-header"]
+            cmd += ["--episodes", "0", "--repeats", str(args.repeats)]
+            cmd += ["--train-iterations", str(args.train_iterations)]
+            subprocess.run(cmd, check=True)
+        return
+    if args.train_iterations:
+        training_overhead(args.train_iterations, args.repeats)
         return
     params = load_params("params.yaml")
     seeds = list(range(args.episodes))
