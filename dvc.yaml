@@ -106,13 +106,17 @@ stages:
     deps:
       - stages/scenario.py
       - taec/envs
+      - taec/recording
     params:
       - vehicle
       - scenarios
       - reward
       - bev
+      - recording
     outs:
       - data/scenarios/${item.name}/bev_channels.png:
+          persist: true
+      - data/scenarios/${item.name}/recordings:
           persist: true
     metrics:
       - data/scenarios/${item.name}/summary.json:

@@ -1,8 +1,11 @@
 """DVC stage ``scenario@NAME``: a scenario's reference figures -> ``data/scenarios/NAME/``.
 
-Writes ``bev_channels.png`` (the five observation channels of one step) and
+Writes ``bev_channels.png`` (the five observation channels of one step),
 ``summary.json`` (route length, time limit, traffic settings, and how a scripted
-pure-pursuit route follower fares: success rate, completion, return, terminations).
+pure-pursuit route follower fares: success rate, completion, return, terminations) and,
+unless ``recording.enabled`` is false, ``recordings/``: the same scripted episodes
+driven again and recorded (MCAP and Rerun, with ``index.parquet``), so that the timing
+in ``summary.json`` stays the simulator's own.
 """
 
 from __future__ import annotations
@@ -10,10 +13,27 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from taec.envs.preview import scripted_driver_stats
-from taec.envs.scenarios import make_scenario
+from taec.envs.preview import TARGET_SPEED_MPS, scripted_driver_stats, scripted_episode
+from taec.envs.scenarios import ScenarioEnv, make_scenario
 from taec.io import staged_dir, write_json
-from taec.params import load_params_or_exit
+from taec.params import Params, load_params_or_exit, params_hash
+from taec.recording.session import RunRecordings
+
+
+def record_previews(env: ScenarioEnv, params: Params, directory: Path) -> None:
+    """Drive the scripted episodes again, recorded, into ``directory``."""
+    meta = {
+        "scenario": env.name,
+        "method": "scripted",
+        "seed": -1,
+        "params_hash": params_hash(params, {"vehicle", "scenarios", "reward", "bev"}),
+        "dt_s": params.vehicle.dt_s,
+    }
+    recs = RunRecordings(directory, params.recording, meta)
+    recorded = recs.wrap_preview(env)
+    for seed in range(params.scenarios.preview_episodes):
+        scripted_episode(recorded, env, seed, TARGET_SPEED_MPS[env.name])
+    recs.writer.flush_index()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,6 +54,8 @@ def main(argv: list[str] | None = None) -> int:
             env, params.scenarios.preview_episodes, tmp / "bev_channels.png"
         )
         write_json(summary, tmp / "summary.json")
+        if params.recording.enabled:
+            record_previews(env, params, tmp / "recordings")
     env.close()
     d = summary["scripted_driver"]
     print(

@@ -10,6 +10,8 @@ Units are SI throughout (metres, seconds, radians, m/s) unless a key says otherw
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import sys
 from collections.abc import Mapping
@@ -34,6 +36,7 @@ __all__ = [
     "ScenarioParams",
     "RewardParams",
     "RecordingParams",
+    "params_hash",
     "BevParams",
     "SacParams",
     "PpoParams",
@@ -660,6 +663,12 @@ def _one_line(err: Mapping[str, Any], source: str) -> str:
             key = key + pe.key if pe.key.startswith("[") else _key(loc + tuple(pe.key.split(".")))
         return f"{source}: key '{key}': {pe}"
     return f"{source}: key '{_key(loc)}': {msg}"
+
+
+def params_hash(params: Params, sections: set[str]) -> str:
+    """A 16-hex-digit hash of the named top-level sections of ``params``."""
+    blob = json.dumps(params.model_dump(include=sections, mode="json"), sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
 def load_params(path: str | Path = "params.yaml") -> Params:

@@ -13,6 +13,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from taec.recording import cli
 from tests.conftest import REPO, TINY, write_params
 
 pytestmark = pytest.mark.slow
@@ -88,6 +89,9 @@ def test_scenario_stage_outputs(repo: Path) -> None:
         s = json.loads((out / "summary.json").read_text())
         assert s["scenario"] == name and s["scripted_driver"]["episodes"] == 1
         assert 0.0 <= s["scripted_driver"]["road_completion"] <= 1.0
+        previews = pd.read_parquet(out / "recordings/index.parquet")
+        assert list(previews["episode_id"]) == ["preview-seed0"]
+        assert cli.main(["verify", str(out)]) == 0
 
 
 def _train_cells() -> list[tuple[Path, Path]]:
@@ -125,6 +129,9 @@ def test_train_and_ablation_outputs(repo: Path) -> None:
             assert m["seed"] == seed and m["final_iteration"] == curve["iteration"].iloc[-1]
             assert (d / "model.zip").stat().st_size > 0
             assert json.loads((d / "timing.json").read_text())["iterations"] >= 20
+            index = pd.read_parquet(d / "recordings/index.parquet")
+            assert (index["kind"] == "eval").sum() == len(curve)  # 1 episode per evaluation
+            assert (d / "recordings" / index["rrd"].iloc[0]).stat().st_size > 0
         summary = json.loads((repo / summary_dir / "metrics.json").read_text())
         assert summary["seeds"] == seeds and 0.0 <= summary["final_success_rate_mean"] <= 1.0
         assert "success_rate_std" in pd.read_csv(repo / summary_dir / "curve.csv").columns

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +15,7 @@ from taec.envs.scenarios import ScenarioEnv, inner_config
 from taec.envs.scripted import pure_pursuit_action
 from taec.plots import plt, save_figure
 
-__all__ = ["plot_bev_channels", "scripted_driver_stats"]
+__all__ = ["plot_bev_channels", "scripted_episode", "scripted_driver_stats", "TARGET_SPEED_MPS"]
 
 CHANNELS = ("road (100) + route (255)", "ego history", "vehicles t", "vehicles t-1", "vehicles t-2")
 
@@ -37,6 +38,30 @@ def plot_bev_channels(bev: np.ndarray, title: str, final: str | Path) -> None:
     save_figure(fig, final)
 
 
+def scripted_episode(
+    step_env: Any,
+    env: ScenarioEnv,
+    seed: int,
+    speed_mps: float,
+    on_step: Callable[[dict[str, np.ndarray], dict[str, Any]], None] | None = None,
+) -> tuple[dict[str, Any], float, int]:
+    """Drive one episode of ``env`` with the pure-pursuit route follower.
+
+    ``step_env`` is what is reset and stepped: ``env`` itself or a wrapper of it (a
+    recorder). Returns the final ``info``, the return and the number of steps.
+    """
+    obs, info = step_env.reset(seed=seed)
+    ret, steps = 0.0, 0
+    while True:
+        obs, r, term, trunc, info = step_env.step(pure_pursuit_action(env, speed_mps))
+        ret += float(r)
+        steps += 1
+        if on_step is not None:
+            on_step(obs, info)
+        if term or trunc:
+            return info, ret, steps
+
+
 def scripted_driver_stats(
     env: ScenarioEnv, episodes: int, png: str | Path, preview_step: int = 30
 ) -> dict[str, Any]:
@@ -49,22 +74,19 @@ def scripted_driver_stats(
     speed = TARGET_SPEED_MPS[env.name]
     results = []
     n_steps, t0 = 0, time.perf_counter()
+
+    def preview(obs: dict[str, np.ndarray], info: dict[str, Any]) -> None:
+        if info["steps"] == preview_step:
+            plot_bev_channels(
+                obs["bev"],
+                f"{env.name}, seed 0, step {preview_step} "
+                f"({env.bev_spec.size_px} px at {env.bev_spec.m_per_px} m/px)",
+                png,
+            )
+
     for seed in tqdm(range(episodes), desc=f"scripted {env.name}", unit="episode"):
-        obs, info = env.reset(seed=seed)
-        ret = 0.0
-        while True:
-            obs, r, term, trunc, info = env.step(pure_pursuit_action(env, speed))
-            ret += r
-            n_steps += 1
-            if seed == 0 and info["steps"] == preview_step:
-                plot_bev_channels(
-                    obs["bev"],
-                    f"{env.name}, seed 0, step {preview_step} "
-                    f"({env.bev_spec.size_px} px at {env.bev_spec.m_per_px} m/px)",
-                    png,
-                )
-            if term or trunc:
-                break
+        info, ret, steps = scripted_episode(env, env, seed, speed, preview if seed == 0 else None)
+        n_steps += steps
         results.append((info["termination"], info["road_completion"], ret, info["route_length_m"]))
     elapsed = time.perf_counter() - t0
     cfg = inner_config(env.name, env.params)

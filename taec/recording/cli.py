@@ -113,7 +113,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("list", help="list recorded episodes")
     p.add_argument("path", nargs="?", default="data/runs", help="a run, a cell or data/runs")
-    p.add_argument("--kind", choices=["eval", "train"])
+    p.add_argument("--kind", choices=["eval", "train", "preview"])
     p.add_argument("--termination", choices=["success", "crash", "off_road", "timeout", "none"])
     p.add_argument("--last-eval", action="store_true", help="only each run's last evaluation")
     p.add_argument("--iteration", type=int)

@@ -2,6 +2,7 @@
 
 * **Evaluation episodes**: every one, with the BEV every ``bev_every_steps`` steps;
   named ``eval-it{iteration}-seed{episode seed}``.
+* **Scripted previews** (the ``scenario`` stage): ``preview-seed{seed}``, with the BEV.
 * **Training episodes**: every ``train_every_episodes``-th, lightweight (no BEV); named
   ``train-it{iteration}-ep{n}``, n counting the run's training episodes (a resumed run
   continues after the last one its checkpoint indexed, so names never repeat).
@@ -77,6 +78,23 @@ class RunRecordings:
             "iteration": it,
             "episode_id": f"eval-it{it:07d}-seed{-1 if seed is None else seed}",
         }
+
+    def _preview_context(self, seed: int | None) -> dict[str, Any]:
+        return {
+            "record": True,
+            "bev": True,
+            "kind": "preview",
+            "iteration": 0,
+            "episode_index": -1 if seed is None else seed,
+            "episode_id": f"preview-seed{-1 if seed is None else seed}",
+        }
+
+    def wrap_preview(self, env: gym.Env) -> gym.Env:
+        """``env`` (a ScenarioEnv) recording scripted preview episodes, with the BEV."""
+        p = self.params
+        return EpisodeRecorder(
+            env, self.writer, self.meta, self._preview_context, p.bev_every_steps, p.scene_radius_m
+        )
 
     def wrap_train(self, env: gym.Env) -> gym.Env:
         """``env`` (a ScenarioEnv) recording training episodes."""
