@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from rerun.chunk import RrdReader
 
 from taec.envs.scenarios import make_scenario
 from taec.methods.agents import method_env
@@ -90,6 +91,7 @@ def test_rrd_reads_back_with_the_expected_entities_and_steps(recorded) -> None:
         assert r.properties["run"]["seed"] == 3
         assert r.properties["outcome"]["steps"] == log.outcome["steps"]
         assert "1 file verified without error" in rrd_verify_cli(path)
+        assert len(RrdReader(str(path)).blueprints()) == 1  # evaluation files embed it
 
 
 def test_recorded_boxes_and_controls_are_the_simulated_ones(recorded) -> None:
@@ -145,7 +147,7 @@ def test_truncated_files_are_detected(recorded, tmp_path: Path) -> None:
 def test_a_failed_write_leaves_no_file(recorded, tmp_path: Path, monkeypatch) -> None:
     _, logs = recorded
 
-    def boom(log, path) -> None:
+    def boom(log, path, **kwargs) -> None:
         Path(path).write_bytes(b"half")
         raise RuntimeError("disk full")
 
@@ -154,7 +156,8 @@ def test_a_failed_write_leaves_no_file(recorded, tmp_path: Path, monkeypatch) ->
     with pytest.raises(RuntimeError, match="disk full"):
         w(logs[0])
     leftovers = sorted(p.name for p in (tmp_path / "r").iterdir())
-    assert leftovers == [f"{logs[0].episode_id}.mcap"]  # complete; no .rrd, no temp file
+    # the complete .mcap and the run's blueprint; no .rrd, no temp file
+    assert leftovers == [f"{logs[0].episode_id}.mcap", "taec.rbl"]
 
 
 def test_resumed_writer_keeps_only_what_its_checkpoint_indexed(recorded, tmp_path: Path) -> None:
@@ -168,7 +171,7 @@ def test_resumed_writer_keeps_only_what_its_checkpoint_indexed(recorded, tmp_pat
     w2 = RecordingWriter(tmp_path / "r", keep_until_iteration=20)
     assert [r["episode_id"] for r in w2.rows] == [early.episode_id]
     assert sorted(p.name for p in (tmp_path / "r").iterdir()) == sorted(
-        ["index.parquet", f"{early.episode_id}.mcap", f"{early.episode_id}.rrd"]
+        ["index.parquet", "taec.rbl", f"{early.episode_id}.mcap", f"{early.episode_id}.rrd"]
     )
     early.meta["iteration"] = late.meta["iteration"] = 40
 

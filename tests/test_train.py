@@ -14,6 +14,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import torch
+from rerun.chunk import RrdReader
 
 from taec.executor import run_jobs
 from taec.methods.experiment import Cell, mean_curve, run_cell
@@ -72,6 +73,18 @@ def test_runs_record_every_eval_episode_and_recording_changes_nothing(
     assert (index["kind"] == "train").sum() >= 1 and index["episode_id"].is_unique
     for row in index.itertuples():
         assert f"recordings/{row.mcap}" in a.files and f"recordings/{row.rrd}" in a.files
+    # training-episode files leave the 49 kB blueprint to the run's taec.rbl
+    assert "recordings/taec.rbl" in a.files
+    rec_dir = tmp_path / "rec"
+    for name, blob in a.files.items():
+        if name.startswith("recordings/"):
+            (rec_dir / name).parent.mkdir(parents=True, exist_ok=True)
+            (rec_dir / name).write_bytes(blob)
+    for row in index.itertuples():
+        blueprints = RrdReader(str(rec_dir / "recordings" / row.rrd)).blueprints()
+        assert len(blueprints) == (row.kind != "train"), row.episode_id
+    train_id = index[index["kind"] == "train"]["episode_id"].iloc[0]
+    assert cli.main(["open", train_id, str(rec_dir)]) == 0
     off = p.model_copy(update={"recording": p.recording.model_copy(update={"enabled": False})})
     b = train_run(_spec(tmp_path / "b", vae_path), off, progress=False)
     assert not any(k.startswith("recordings/") for k in b.files)

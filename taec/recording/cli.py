@@ -24,6 +24,7 @@ import pandas as pd
 
 from taec.recording.index import read_index
 from taec.recording.verify import RecordingError, read_mcap, read_rrd
+from taec.recording.writer import BLUEPRINT_NAME
 
 __all__ = ["main", "select", "open_command"]
 
@@ -60,8 +61,11 @@ def open_command(row: pd.Series, web: bool = False, foxglove: bool = False) -> s
     if foxglove:
         mcap = Path(row["dir"]) / row["mcap"]
         return f"# open in Foxglove (app or https://app.foxglove.dev): {shlex.quote(str(mcap))}"
-    rrd = shlex.quote(str(Path(row["dir"]) / row["rrd"]))
-    return f"rerun --serve-web --bind 127.0.0.1 {rrd}" if web else f"rerun {rrd}"
+    files = shlex.quote(str(Path(row["dir"]) / row["rrd"]))
+    blueprint = Path(row["dir"]) / BLUEPRINT_NAME
+    if row["kind"] == "train" and blueprint.exists():  # its file carries no blueprint
+        files += " " + shlex.quote(str(blueprint))
+    return f"rerun --serve-web --bind 127.0.0.1 {files}" if web else f"rerun {files}"
 
 
 def _list(args: argparse.Namespace) -> int:

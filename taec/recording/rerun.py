@@ -18,7 +18,9 @@ display frame (:mod:`taec.recording.scene`):
 ``bev``                      the BEV observation ``(channel, row, col)`` uint8
 ===========================  =====================================================
 
-The run metadata and the outcome are recording properties (``run``, ``outcome``); the
+Evaluation and preview files embed the default blueprint; training-episode files leave it
+out and the run's ``recordings/taec.rbl`` holds it. The run metadata and the outcome are
+recording properties (``run``, ``outcome``); the
 recording id is the episode id. Whole columns go in with ``send_columns``, so logging
 costs little more than building the arrays.
 """
@@ -35,7 +37,7 @@ import rerun.blueprint as rrb
 from taec.recording.episode import EpisodeLog
 from taec.recording.scene import RoadLines, to_display
 
-__all__ = ["write_rrd", "default_blueprint", "TRAIL_STEPS", "APP_ID"]
+__all__ = ["write_rrd", "write_blueprint", "default_blueprint", "TRAIL_STEPS", "APP_ID"]
 
 APP_ID = "taec"
 TRAIL_STEPS = 50
@@ -111,10 +113,19 @@ def _plan_strip(plan: np.ndarray) -> np.ndarray:
     return np.column_stack([to_display(plan[:, :2]), np.full(len(plan), 0.1)])
 
 
-def write_rrd(log: EpisodeLog, path: str | Path) -> None:
-    """Write ``log`` to ``path`` (call through :mod:`taec.recording.writer` for atomicity)."""
+def write_blueprint(path: str | Path) -> None:
+    """Save :func:`default_blueprint` as a ``.rbl`` file: ``rerun EPISODE.rrd taec.rbl``."""
+    default_blueprint().save(APP_ID, str(path))
+
+
+def write_rrd(log: EpisodeLog, path: str | Path, embed_blueprint: bool = True) -> None:
+    """Write ``log`` to ``path`` (call through :mod:`taec.recording.writer` for atomicity).
+
+    ``embed_blueprint=False`` leaves out the default blueprint (about 49 kB, a third of
+    a short training episode's file); open such a file with the run's ``taec.rbl``.
+    """
     rec = rr.RecordingStream(APP_ID, recording_id=log.episode_id, send_properties=False)
-    rec.save(str(path), default_blueprint=default_blueprint())
+    rec.save(str(path), default_blueprint=default_blueprint() if embed_blueprint else None)
     rec.send_recording_name(log.episode_id)
     run: dict[str, Any] = {k: v for k, v in log.meta.items() if v is not None}
     outcome: dict[str, Any] = {k: ("none" if v is None else v) for k, v in log.outcome.items()}

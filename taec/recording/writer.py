@@ -15,11 +15,13 @@ from taec.io import atomic_path
 from taec.recording.episode import EpisodeLog
 from taec.recording.index import INDEX_NAME, index_row, read_index, write_index
 from taec.recording.mcap import write_mcap
-from taec.recording.rerun import write_rrd
+from taec.recording.rerun import write_blueprint, write_rrd
 
-__all__ = ["FORMATS", "RecordingWriter", "write_episode"]
+__all__ = ["FORMATS", "BLUEPRINT_NAME", "RecordingWriter", "write_episode"]
 
 FORMATS = ("mcap", "rrd")
+BLUEPRINT_NAME = "taec.rbl"
+"""The Rerun blueprint of a recordings directory, for files that do not embed one."""
 
 
 def write_episode(
@@ -33,7 +35,10 @@ def write_episode(
     for fmt in formats:
         final = directory / f"{log.episode_id}.{fmt}"
         with atomic_path(final) as tmp:
-            (write_mcap if fmt == "mcap" else write_rrd)(log, tmp)
+            if fmt == "mcap":
+                write_mcap(log, tmp)
+            else:  # training episodes are many and short: the blueprint lives beside them
+                write_rrd(log, tmp, embed_blueprint=log.meta.get("kind") != "train")
         out[fmt] = (final.name, final.stat().st_size)
     return out
 
@@ -69,12 +74,15 @@ class RecordingWriter:
             # An evaluation at the checkpoint's iteration ran before the checkpoint.
             self.rows = df[keep].to_dict("records")
         self._prune()
+        if "rrd" in self.formats:
+            with atomic_path(self.directory / BLUEPRINT_NAME) as tmp:
+                write_blueprint(tmp)
 
     def _prune(self) -> None:
         """Delete files no index row names (left by a killed or resumed segment)."""
         named = {r[f] for r in self.rows for f in self.formats if r.get(f)}
         for p in self.directory.iterdir():
-            if p.name != INDEX_NAME and p.name not in named:
+            if p.name not in (INDEX_NAME, BLUEPRINT_NAME) and p.name not in named:
                 p.unlink()
 
     def __call__(self, log: EpisodeLog) -> None:
