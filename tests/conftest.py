@@ -71,6 +71,7 @@ TINY: dict[str, Any] = {
         "checkpoint_every": 10,
         "executor": "sequential",
     },
+    "recording": {"enabled": True, "train_every_episodes": 1, "bev_every_steps": 1},
     "ablation": {
         "scenario": "roundabout",
         "horizons": [10],
