@@ -27,7 +27,6 @@ def record_previews(env: ScenarioEnv, params: Params, directory: Path) -> None:
         "method": "scripted",
         "seed": -1,
         "params_hash": params_hash(params, {"vehicle", "scenarios", "reward", "bev"}),
-        "dt_s": params.vehicle.dt_s,
     }
     recs = RunRecordings(directory, params.recording, meta)
     recorded = recs.wrap_preview(env)

@@ -260,7 +260,6 @@ def _recordings(
         "method": spec.method,
         "seed": spec.seed,
         "params_hash": fingerprint,
-        "dt_s": params.vehicle.dt_s,
     }
     resume = state.iterations if state is not None else None
     return RunRecordings(spec.recordings_dir, params.recording, meta, resume)

@@ -53,6 +53,8 @@ class EpisodeLog:
     """Scenario, method, seed, kind (eval/train), iteration, params hash, episode seed."""
     road: RoadLines
     initial: StepRecord
+    dt_s: float
+    """Simulation step [s]."""
     steps: list[StepRecord] = field(default_factory=list)
     outcome: dict[str, Any] = field(default_factory=dict)
     """``termination``, ``success``, ``road_completion``, ``return``, ``steps``."""
@@ -163,7 +165,7 @@ class EpisodeRecorder(gym.Wrapper):
             meta["episode_seed"] = -1 if seed is None else int(seed)
             road = self._road(sc.inner.road.network, sc.route)
             episode_id = str(ctx.get("episode_id", f"episode{self.episodes_started:06d}"))
-            self.log = EpisodeLog(episode_id, meta, road, self._frame(0, obs, 0.0, {}))
+            self.log = EpisodeLog(episode_id, meta, road, self._frame(0, obs, 0.0, {}), sc.dt)
             self._return = 0.0
         self._pending_plan = None
         return obs, info

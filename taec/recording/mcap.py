@@ -25,6 +25,7 @@ episode seed) and ``outcome`` (termination, success, completion, return, steps).
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 from typing import Any
@@ -132,24 +133,14 @@ def _line(points: np.ndarray, color: Color, thickness: float, z: float = 0.0) ->
     )
 
 
-_ROAD_CACHE: dict[int, tuple[RoadLines, SceneUpdate]] = {}
-
-
-def _road_update(log: EpisodeLog) -> SceneUpdate:
+@functools.lru_cache(maxsize=32)
+def _road_update(road: RoadLines) -> SceneUpdate:
     """The static road as one scene entity; built once per road (the recorder reuses them)."""
-    road = log.road
-    hit = _ROAD_CACHE.get(id(road))
-    if hit is not None and hit[0] is road:
-        return hit[1]
     lines = [_line(p, _CENTRE, 0.1) for p in road.centres]
     lines += [_line(p, _EDGE, 0.15) for p in road.edges]
     lines.append(_line(road.route, _ROUTE, 0.5, z=0.02))
     entity = SceneEntity(timestamp=_stamp(0.0), frame_id="world", id="road", lines=lines)
-    update = SceneUpdate(entities=[entity])
-    if len(_ROAD_CACHE) > 32:
-        _ROAD_CACHE.clear()
-    _ROAD_CACHE[id(road)] = (road, update)  # holding ``road`` keeps its id from being reused
-    return update
+    return SceneUpdate(entities=[entity])
 
 
 def _scene_update(f: StepRecord, prev_xy: np.ndarray | None, trail_s: float) -> SceneUpdate:
@@ -189,10 +180,9 @@ def write_mcap(log: EpisodeLog, path: str | Path, trail_s: float = 5.0) -> None:
         reward_ch = foxglove.Channel("/reward", schema=REWARD_SCHEMA, context=ctx)
         bev_chs: list[RawImageChannel] = []
 
-        road.log(_road_update(log), log_time=0)
+        road.log(_road_update(log.road), log_time=0)
         frames = log.frames
         ego_xy = np.stack([f.ego[:2] for f in frames])
-        dt = frames[1].time_s / frames[1].step if len(frames) > 1 else 0.1
         for i, f in enumerate(frames):
             t = _ns(f.time_s)
             prev = ego_xy[i - 1] if i > 0 else None
@@ -221,7 +211,7 @@ def write_mcap(log: EpisodeLog, path: str | Path, trail_s: float = 5.0) -> None:
             reward_ch.log({"step": f.step, "total": f.reward, "terms": f.reward_terms}, log_time=t)
             if f.plan is not None:
                 # Decided at the state one step before the step it rides on.
-                td = (f.step - 1) * dt
+                td = (f.step - 1) * log.dt_s
                 entity = SceneEntity(
                     timestamp=_stamp(td),
                     frame_id="world",
@@ -248,7 +238,7 @@ def write_mcap(log: EpisodeLog, path: str | Path, trail_s: float = 5.0) -> None:
                         ),
                         log_time=t,
                     )
-        writer.write_metadata("run", {k: str(v) for k, v in log.meta.items()})
+        writer.write_metadata("run", {k: str(v) for k, v in {**log.meta, "dt_s": log.dt_s}.items()})
         writer.write_metadata("outcome", {k: str(v) for k, v in log.outcome.items()})
     finally:
         writer.close()

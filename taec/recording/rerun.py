@@ -27,6 +27,7 @@ costs little more than building the arrays.
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -86,15 +87,10 @@ def _strips3d(lines: list[np.ndarray], z: float = 0.0) -> list[np.ndarray]:
     return [np.column_stack([to_display(p), np.full(len(p), z)]) for p in lines]
 
 
-_ROAD_CACHE: dict[int, tuple[RoadLines, list[tuple[str, rr.LineStrips3D]]]] = {}
-
-
+@functools.lru_cache(maxsize=32)
 def _road_archetypes(road: RoadLines) -> list[tuple[str, rr.LineStrips3D]]:
     """The static road entities; built once per road (the recorder reuses its roads)."""
-    hit = _ROAD_CACHE.get(id(road))
-    if hit is not None and hit[0] is road:
-        return hit[1]
-    out = [
+    return [
         (entity, rr.LineStrips3D(_strips3d(lines, z), colors=rgba, radii=radius))
         for entity, lines, z, rgba, radius in (
             ("world/road/centres", road.centres, 0.0, (90, 90, 90), 0.05),
@@ -102,10 +98,20 @@ def _road_archetypes(road: RoadLines) -> list[tuple[str, rr.LineStrips3D]]:
             ("world/route", [road.route], 0.02, ROUTE_RGBA, 0.25),
         )
     ]
-    if len(_ROAD_CACHE) > 32:
-        _ROAD_CACHE.clear()
-    _ROAD_CACHE[id(road)] = (road, out)  # holding ``road`` keeps its id from being reused
-    return out
+
+
+def _send_boxes(
+    rec: rr.RecordingStream,
+    entity: str,
+    index: list[rr.TimeColumn],
+    rows: np.ndarray,
+    counts: list[int],
+    rgba: tuple[int, int, int, int],
+) -> None:
+    """Log world boxes ``rows (sum(counts), 5)`` as ``counts[i]`` boxes at time row i."""
+    c, h, q = _boxes(rows)
+    columns = rr.Boxes3D.columns(centers=c, half_sizes=h, quaternions=q, colors=[rgba] * len(c))
+    rec.send_columns(entity, indexes=index, columns=columns.partition(counts))
 
 
 def _plan_strip(plan: np.ndarray) -> np.ndarray:
@@ -128,6 +134,7 @@ def write_rrd(log: EpisodeLog, path: str | Path, embed_blueprint: bool = True) -
     rec.save(str(path), default_blueprint=default_blueprint() if embed_blueprint else None)
     rec.send_recording_name(log.episode_id)
     run: dict[str, Any] = {k: v for k, v in log.meta.items() if v is not None}
+    run["dt_s"] = log.dt_s
     outcome: dict[str, Any] = {k: ("none" if v is None else v) for k, v in log.outcome.items()}
     rec.send_property("run", rr.AnyValues(**run))
     rec.send_property("outcome", rr.AnyValues(**outcome))
@@ -141,14 +148,7 @@ def write_rrd(log: EpisodeLog, path: str | Path, embed_blueprint: bool = True) -
     index = [rr.TimeColumn("step", sequence=steps), rr.TimeColumn("sim_time", duration=times)]
 
     ego = np.stack([f.ego for f in frames])
-    c, h, q = _boxes(ego)
-    rec.send_columns(
-        "world/ego",
-        indexes=index,
-        columns=rr.Boxes3D.columns(
-            centers=c, half_sizes=h, quaternions=q, colors=[EGO_RGBA] * len(c)
-        ),
-    )
+    _send_boxes(rec, "world/ego", index, ego, [1] * len(ego), EGO_RGBA)
     trail_xy = np.column_stack([to_display(ego[:, :2]), np.full(len(ego), 0.05)])
     trails = [trail_xy[max(0, i - TRAIL_STEPS) : i + 1] for i in range(len(ego))]
     rec.send_columns(
@@ -160,25 +160,17 @@ def write_rrd(log: EpisodeLog, path: str | Path, embed_blueprint: bool = True) -
     )
     counts = [len(f.others) for f in frames]
     others = np.concatenate([f.others for f in frames]) if sum(counts) else np.zeros((0, 5))
-    c, h, q = _boxes(others)
-    rec.send_columns(
-        "world/vehicles",
-        indexes=index,
-        columns=rr.Boxes3D.columns(
-            centers=c, half_sizes=h, quaternions=q, colors=[OTHER_RGBA] * len(c)
-        ).partition(counts),
-    )
+    _send_boxes(rec, "world/vehicles", index, others, counts, OTHER_RGBA)
 
     decided = [f for f in frames if f.plan is not None]
     if decided:
         # A plan rides on the first step it drives; it was decided one step earlier.
         plans = [_plan_strip(f.plan) for f in decided if f.plan is not None]
-        dt = frames[1].time_s / frames[1].step
         rec.send_columns(
             "world/plan",
             indexes=[
                 rr.TimeColumn("step", sequence=[f.step - 1 for f in decided]),
-                rr.TimeColumn("sim_time", duration=[(f.step - 1) * dt for f in decided]),
+                rr.TimeColumn("sim_time", duration=[(f.step - 1) * log.dt_s for f in decided]),
             ],
             columns=rr.LineStrips3D.columns(
                 strips=plans, colors=[PLAN_RGBA] * len(plans)

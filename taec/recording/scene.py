@@ -51,9 +51,13 @@ def split_runs(points: np.ndarray, keep: np.ndarray) -> list[np.ndarray]:
     return runs
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class RoadLines:
-    """Polylines of the road in highway-env world coordinates [m], each ``(n, 2)``."""
+    """Polylines of the road in highway-env world coordinates [m], each ``(n, 2)``.
+
+    Compared and hashed by identity: the recorder reuses one object per road, so the
+    writers can cache what they build from it.
+    """
 
     centres: list[np.ndarray]
     """Lane centre lines."""

@@ -89,24 +89,23 @@ class RunRecordings:
             "episode_id": f"preview-seed{-1 if seed is None else seed}",
         }
 
+    def _recorder(self, env: gym.Env, context: Callable[[int | None], dict[str, Any]]) -> gym.Env:
+        p = self.params  # the BEV stride matters only where the context asks for the BEV
+        return EpisodeRecorder(
+            env, self.writer, self.meta, context, p.bev_every_steps, p.scene_radius_m
+        )
+
     def wrap_preview(self, env: gym.Env) -> gym.Env:
         """``env`` (a ScenarioEnv) recording scripted preview episodes, with the BEV."""
-        p = self.params
-        return EpisodeRecorder(
-            env, self.writer, self.meta, self._preview_context, p.bev_every_steps, p.scene_radius_m
-        )
+        return self._recorder(env, self._preview_context)
 
     def wrap_train(self, env: gym.Env) -> gym.Env:
         """``env`` (a ScenarioEnv) recording training episodes."""
-        r = self.params.scene_radius_m
-        return EpisodeRecorder(env, self.writer, self.meta, self._train_context, radius_m=r)
+        return self._recorder(env, self._train_context)
 
     def wrap_eval(self, env: gym.Env) -> gym.Env:
         """``env`` (a ScenarioEnv) recording every evaluation episode, with the BEV."""
-        p = self.params
-        return EpisodeRecorder(
-            env, self.writer, self.meta, self._eval_context, p.bev_every_steps, p.scene_radius_m
-        )
+        return self._recorder(env, self._eval_context)
 
     def files(self) -> dict[str, bytes]:
         """Every file, index included, as ``{"recordings/<name>": bytes}``."""

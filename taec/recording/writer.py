@@ -11,9 +11,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+
 from taec.io import atomic_path
 from taec.recording.episode import EpisodeLog
-from taec.recording.index import INDEX_NAME, index_row, read_index, write_index
+from taec.recording.index import INDEX_NAME, index_row, write_index
 from taec.recording.mcap import write_mcap
 from taec.recording.rerun import write_blueprint, write_rrd
 
@@ -69,7 +71,7 @@ class RecordingWriter:
         self.rows: list[dict[str, Any]] = []
         index = self.directory / INDEX_NAME
         if keep_until_iteration is not None and index.exists():
-            df = read_index(index).drop(columns=["dir"])
+            df = pd.read_parquet(index)
             keep = df["iteration"] <= keep_until_iteration
             # An evaluation at the checkpoint's iteration ran before the checkpoint.
             self.rows = df[keep].to_dict("records")
