@@ -146,7 +146,14 @@ stages:
       - scenarios
       - reward
       - bev
-      - methods
+      # Each cell tracks its own method's override only: changing one method's
+      # override reruns that method's cells (sac / ppo are shared, so both are tracked).
+      - methods.latent_box
+      - methods.encoder
+      - methods.features_dim
+      - methods.sac
+      - methods.ppo
+      - methods.overrides.${item.method}
       - vae.main_horizon
       - vae.main_latent_dim
       - train.seeds
@@ -190,7 +197,11 @@ stages:
       - scenarios
       - reward
       - bev
-      - methods
+      - methods.latent_box
+      - methods.encoder
+      - methods.features_dim
+      - methods.sac
+      - methods.overrides.taec
       - train.eval_every
       - train.eval_episodes
       - ablation
@@ -209,3 +220,207 @@ stages:
           x: iteration
           y: success_rate
           persist: true
+
+  # The paper's evidence from every run: tables, Fig. 3/7/9/10, REPORT.md with the
+  # claims checked, summary metrics and the per-method curves of the top-level plots.
+  aggregate:
+    cmd: python stages/aggregate.py
+    deps:
+      - stages/aggregate.py
+      - taec/report
+      - data/runs
+      - data/ablation
+      - data/library
+      - data/vae
+    params:
+      - scenarios.names
+      - methods.names
+      - train.seeds
+      - train.iterations
+      - ablation
+      - library.horizons
+      - vae.latent_dims
+      - vae.main_horizon
+      - vae.main_latent_dim
+      - report
+    outs:
+      - data/report/REPORT.md:
+          persist: true
+      - data/report/tables:
+          persist: true
+      - data/report/figures:
+          persist: true
+      # cache: false, so every experiment's commit carries its curves for `dvc plots diff`
+      - data/report/plots:
+          cache: false
+          persist: true
+    metrics:
+      - data/report/summary.json:
+          cache: false
+          persist: true
+
+# Fig. 7 and Fig. 10 as DVC plots: one curve per method (per ablation cell), the band
+# is mean +- std over seeds. `dvc plots show` / `dvc plots diff A B`; offline: README.
+plots:
+  - fig7_highway_success_rate_vs_iterations:
+      template: taec_band
+      x: iteration
+      x_label: iterations (gradient steps)
+      y_label: success rate
+      y:
+        data/report/plots/highway/taec.csv: success_rate
+        data/report/plots/highway/flat_taec.csv: success_rate
+        data/report/plots/highway/sac.csv: success_rate
+        data/report/plots/highway/sac_constant.csv: success_rate
+        data/report/plots/highway/ppo.csv: success_rate
+  - fig7_highway_success_rate_vs_wall_time:
+      template: taec_band
+      x: wall_time_s
+      x_label: wall time [s]
+      y_label: success rate
+      y:
+        data/report/plots/highway/taec.csv: success_rate
+        data/report/plots/highway/flat_taec.csv: success_rate
+        data/report/plots/highway/sac.csv: success_rate
+        data/report/plots/highway/sac_constant.csv: success_rate
+        data/report/plots/highway/ppo.csv: success_rate
+  - fig7_highway_road_completion_vs_iterations:
+      template: taec_band
+      x: iteration
+      x_label: iterations (gradient steps)
+      y_label: road completion
+      y:
+        data/report/plots/highway/taec.csv: road_completion
+        data/report/plots/highway/flat_taec.csv: road_completion
+        data/report/plots/highway/sac.csv: road_completion
+        data/report/plots/highway/sac_constant.csv: road_completion
+        data/report/plots/highway/ppo.csv: road_completion
+  - fig7_highway_road_completion_vs_wall_time:
+      template: taec_band
+      x: wall_time_s
+      x_label: wall time [s]
+      y_label: road completion
+      y:
+        data/report/plots/highway/taec.csv: road_completion
+        data/report/plots/highway/flat_taec.csv: road_completion
+        data/report/plots/highway/sac.csv: road_completion
+        data/report/plots/highway/sac_constant.csv: road_completion
+        data/report/plots/highway/ppo.csv: road_completion
+  - fig7_roundabout_success_rate_vs_iterations:
+      template: taec_band
+      x: iteration
+      x_label: iterations (gradient steps)
+      y_label: success rate
+      y:
+        data/report/plots/roundabout/taec.csv: success_rate
+        data/report/plots/roundabout/flat_taec.csv: success_rate
+        data/report/plots/roundabout/sac.csv: success_rate
+        data/report/plots/roundabout/sac_constant.csv: success_rate
+        data/report/plots/roundabout/ppo.csv: success_rate
+  - fig7_roundabout_success_rate_vs_wall_time:
+      template: taec_band
+      x: wall_time_s
+      x_label: wall time [s]
+      y_label: success rate
+      y:
+        data/report/plots/roundabout/taec.csv: success_rate
+        data/report/plots/roundabout/flat_taec.csv: success_rate
+        data/report/plots/roundabout/sac.csv: success_rate
+        data/report/plots/roundabout/sac_constant.csv: success_rate
+        data/report/plots/roundabout/ppo.csv: success_rate
+  - fig7_roundabout_road_completion_vs_iterations:
+      template: taec_band
+      x: iteration
+      x_label: iterations (gradient steps)
+      y_label: road completion
+      y:
+        data/report/plots/roundabout/taec.csv: road_completion
+        data/report/plots/roundabout/flat_taec.csv: road_completion
+        data/report/plots/roundabout/sac.csv: road_completion
+        data/report/plots/roundabout/sac_constant.csv: road_completion
+        data/report/plots/roundabout/ppo.csv: road_completion
+  - fig7_roundabout_road_completion_vs_wall_time:
+      template: taec_band
+      x: wall_time_s
+      x_label: wall time [s]
+      y_label: road completion
+      y:
+        data/report/plots/roundabout/taec.csv: road_completion
+        data/report/plots/roundabout/flat_taec.csv: road_completion
+        data/report/plots/roundabout/sac.csv: road_completion
+        data/report/plots/roundabout/sac_constant.csv: road_completion
+        data/report/plots/roundabout/ppo.csv: road_completion
+  - fig7_intersection_success_rate_vs_iterations:
+      template: taec_band
+      x: iteration
+      x_label: iterations (gradient steps)
+      y_label: success rate
+      y:
+        data/report/plots/intersection/taec.csv: success_rate
+        data/report/plots/intersection/flat_taec.csv: success_rate
+        data/report/plots/intersection/sac.csv: success_rate
+        data/report/plots/intersection/sac_constant.csv: success_rate
+        data/report/plots/intersection/ppo.csv: success_rate
+  - fig7_intersection_success_rate_vs_wall_time:
+      template: taec_band
+      x: wall_time_s
+      x_label: wall time [s]
+      y_label: success rate
+      y:
+        data/report/plots/intersection/taec.csv: success_rate
+        data/report/plots/intersection/flat_taec.csv: success_rate
+        data/report/plots/intersection/sac.csv: success_rate
+        data/report/plots/intersection/sac_constant.csv: success_rate
+        data/report/plots/intersection/ppo.csv: success_rate
+  - fig7_intersection_road_completion_vs_iterations:
+      template: taec_band
+      x: iteration
+      x_label: iterations (gradient steps)
+      y_label: road completion
+      y:
+        data/report/plots/intersection/taec.csv: road_completion
+        data/report/plots/intersection/flat_taec.csv: road_completion
+        data/report/plots/intersection/sac.csv: road_completion
+        data/report/plots/intersection/sac_constant.csv: road_completion
+        data/report/plots/intersection/ppo.csv: road_completion
+  - fig7_intersection_road_completion_vs_wall_time:
+      template: taec_band
+      x: wall_time_s
+      x_label: wall time [s]
+      y_label: road completion
+      y:
+        data/report/plots/intersection/taec.csv: road_completion
+        data/report/plots/intersection/flat_taec.csv: road_completion
+        data/report/plots/intersection/sac.csv: road_completion
+        data/report/plots/intersection/sac_constant.csv: road_completion
+        data/report/plots/intersection/ppo.csv: road_completion
+  - fig10_ablation_success_rate_vs_iterations:
+      template: taec_band
+      x: iteration
+      x_label: iterations (gradient steps)
+      y_label: success rate
+      y:
+        data/report/plots/ablation/T1_z2.csv: success_rate
+        data/report/plots/ablation/T1_z5.csv: success_rate
+        data/report/plots/ablation/T1_z10.csv: success_rate
+        data/report/plots/ablation/T10_z2.csv: success_rate
+        data/report/plots/ablation/T10_z5.csv: success_rate
+        data/report/plots/ablation/T10_z10.csv: success_rate
+        data/report/plots/ablation/T20_z2.csv: success_rate
+        data/report/plots/ablation/T20_z5.csv: success_rate
+        data/report/plots/ablation/T20_z10.csv: success_rate
+  - fig10_ablation_road_completion_vs_iterations:
+      template: taec_band
+      x: iteration
+      x_label: iterations (gradient steps)
+      y_label: road completion
+      y:
+        data/report/plots/ablation/T1_z2.csv: road_completion
+        data/report/plots/ablation/T1_z5.csv: road_completion
+        data/report/plots/ablation/T1_z10.csv: road_completion
+        data/report/plots/ablation/T10_z2.csv: road_completion
+        data/report/plots/ablation/T10_z5.csv: road_completion
+        data/report/plots/ablation/T10_z10.csv: road_completion
+        data/report/plots/ablation/T20_z2.csv: road_completion
+        data/report/plots/ablation/T20_z5.csv: road_completion
+        data/report/plots/ablation/T20_z10.csv: road_completion

@@ -111,7 +111,10 @@ methods:
   sac: {lr: 0.0003, gamma: 0.99, tau: 0.005, batch_size: 128, buffer_size: 100000,
         learning_starts: 10000, initial_ent_coef: 0.2}
   ppo: {lr: 0.0003, gamma: 0.99, n_steps: 2048, batch_size: 64, n_epochs: 10}
-  overrides: {}          # per method, e.g. {sac_constant: {gamma: 0.9}} (keys of sac / ppo)
+  # Per-method changes to sac / ppo (their keys), one entry per method: DVC tracks
+  # methods.overrides.<method> per train cell, so an override reruns that method only:
+  #   dvc exp run -S '+methods.overrides.sac_constant.gamma=0.9'
+  overrides: {taec: {}, flat_taec: {}, sac: {}, sac_constant: {}, ppo: {}}
 
 # RL runs: budgets in gradient steps, evaluation on fixed seeds disjoint from training.
 train:
@@ -140,3 +143,10 @@ recording:
   train_every_episodes: 1  # every k-th training episode, lightweight (no BEV); 0: none
   bev_every_steps: 1     # evaluation episodes carry the BEV every k steps
   scene_radius_m: 150.0  # other vehicles recorded within this distance of the ego [m]
+
+# The aggregate stage (data/report/): tables at these budgets, mean ± std over seeds.
+report:
+  iteration_budgets: [2500, 5000, 10000, 20000]   # gradient steps; "final" is added
+  wall_time_budgets_s: [3600, 14400, 43200, 86400] # 1 h, 4 h, 12 h, 24 h [s]
+  success_thresholds: [0.6, 0.9]  # iterations to the first seed-mean success >= each
+  final_window: 3                 # "final": mean of each seed's last 3 evaluations

@@ -42,6 +42,7 @@ __all__ = [
     "PpoParams",
     "MethodParams",
     "TrainParams",
+    "ReportParams",
     "Params",
     "ParamsError",
     "load_params",
@@ -430,8 +431,12 @@ class MethodParams(_FloatsAccepted):
     sac: SacParams = Field(default_factory=SacParams)
     """SAC hyperparameters of taec, flat_taec, sac and sac_constant."""
     ppo: PpoParams = Field(default_factory=PpoParams)
-    overrides: dict[str, dict[str, Any]] = Field(default_factory=dict)
-    """Per-method changes to ``sac`` / ``ppo``, e.g. ``{sac_constant: {gamma: 0.9}}``."""
+    overrides: dict[str, dict[str, Any]] = Field(
+        default_factory=lambda: {m: {} for m in _METHOD_NAMES}
+    )
+    """Per-method changes to ``sac`` / ``ppo``, one entry per method in ``names`` (``{}``
+    for none), e.g. ``sac_constant: {gamma: 0.9}``. Each ``train`` cell tracks only its
+    own entry in DVC, so changing one method's override reruns only that method."""
 
     def sac_for(self, method: str) -> SacParams:
         """The SAC hyperparameters of ``method``: ``sac`` with its overrides applied."""
@@ -474,6 +479,17 @@ class MethodParams(_FloatsAccepted):
         if len(set(ns)) != len(ns):
             raise ParamsError("must not repeat a method")
         return ns
+
+    @model_validator(mode="after")
+    def _one_override_per_method(self) -> Self:
+        missing = [m for m in self.names if m not in self.overrides]
+        if missing:
+            raise ParamsError(
+                f"no entry for {', '.join(missing)}; accepted: one mapping per method in"
+                " methods.names ({} for none), because DVC tracks methods.overrides.<method>",
+                key="overrides",
+            )
+        return self
 
 
 class TrainParams(_FloatsAccepted):
@@ -527,6 +543,37 @@ class RecordingParams(_FloatsAccepted):
     150 m (3x the BEV's view), and boxes dominate a recording's cost."""
 
 
+class ReportParams(_FloatsAccepted):
+    """The ``aggregate`` stage: budgets and thresholds of the report's tables."""
+
+    iteration_budgets: list[int] = Field(
+        default_factory=lambda: [2500, 5000, 10000, 20000], min_length=1
+    )
+    """Gradient-step budgets of the tables (the final evaluation is always added)."""
+    wall_time_budgets_s: list[float] = Field(
+        default_factory=lambda: [3600.0, 14400.0, 43200.0, 86400.0], min_length=1
+    )
+    """Wall-time budgets of the tables [s]."""
+    success_thresholds: list[float] = Field(default_factory=lambda: [0.6, 0.9], min_length=1)
+    """Iterations to the first evaluation whose seed-mean success reaches each of these."""
+    final_window: int = Field(3, ge=1)
+    """"Final" = the mean of each seed's last k evaluations (curves oscillate)."""
+
+    @field_validator("iteration_budgets", "wall_time_budgets_s")
+    @classmethod
+    def _increasing(cls, bs: list[Any]) -> list[Any]:
+        if any(b <= 0 for b in bs) or any(b >= c for b, c in zip(bs, bs[1:], strict=False)):
+            raise ParamsError(f"got {bs}; accepted: positive, strictly increasing values")
+        return bs
+
+    @field_validator("success_thresholds")
+    @classmethod
+    def _fractions(cls, ts: list[float]) -> list[float]:
+        if any(not 0.0 < t <= 1.0 for t in ts):
+            raise ParamsError(f"got {ts}; accepted: success rates in (0, 1]")
+        return ts
+
+
 class Params(_Strict):
     """Everything in params.yaml."""
 
@@ -544,6 +591,7 @@ class Params(_Strict):
     train: TrainParams = Field(default_factory=TrainParams)
     ablation: AblationParams = Field(default_factory=AblationParams)
     recording: RecordingParams = Field(default_factory=RecordingParams)
+    report: ReportParams = Field(default_factory=ReportParams)
 
     @model_validator(mode="after")
     def _cross(self) -> Self:

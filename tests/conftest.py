@@ -62,6 +62,7 @@ TINY: dict[str, Any] = {
         "features_dim": 32,
         "sac": {"learning_starts": 10, "batch_size": 8, "buffer_size": 500},
         "ppo": {"n_steps": 16, "batch_size": 8, "n_epochs": 2},
+        "overrides": {"taec": {}, "sac_constant": {}},
     },
     "train": {
         "seeds": [0],
@@ -72,6 +73,12 @@ TINY: dict[str, Any] = {
         "executor": "sequential",
     },
     "recording": {"enabled": True, "train_every_episodes": 1, "bev_every_steps": 1},
+    "report": {
+        "iteration_budgets": [10, 20],
+        "wall_time_budgets_s": [60, 3600],
+        "success_thresholds": [0.6, 0.9],
+        "final_window": 1,
+    },
     "ablation": {
         "scenario": "roundabout",
         "horizons": [10],

@@ -176,6 +176,16 @@ def test_cli_validates(tmp_path: Path) -> None:
             {"overrides": {"ppo": {"gamma": 2.0}}},
             ["methods.overrides.ppo.gamma", "less"],
         ),
+        (
+            "methods",
+            {"overrides": {"taec": {}}},
+            ["methods.overrides", "no entry for sac_constant", "one mapping per method"],
+        ),
+        ("report", {"iteration_budgets": [5000, 2500]}, ["report.iteration_budgets", "increasing"]),
+        ("report", {"wall_time_budgets_s": [0]}, ["report.wall_time_budgets_s", "positive"]),
+        ("report", {"success_thresholds": [1.5]}, ["report.success_thresholds", "(0, 1]"]),
+        ("report", {"final_window": 0}, ["report.final_window", "greater than or equal to 1"]),
+        ("report", {"budgets": [1]}, ["report.budgets", "iteration_budgets"]),
         ("recording", {"formats": ["avi"]}, ["recording.formats", "'mcap'", "'rrd'"]),
         ("recording", {"formats": []}, ["recording.formats", "at least 1"]),
         ("recording", {"train_every_episodes": -1}, ["recording.train_every_episodes"]),
@@ -195,7 +205,7 @@ def test_rl_sections_reject_bad_values(
 
 def test_method_overrides_apply_to_one_method_only(tmp_path: Path) -> None:
     d = tiny_dict()
-    d["methods"]["overrides"] = {"sac_constant": {"gamma": 0.9}, "ppo": {"n_epochs": 3}}
+    d["methods"]["overrides"] = {"taec": {}, "sac_constant": {"gamma": 0.9}, "ppo": {"n_epochs": 3}}
     p = load_params(write_params(tmp_path / "params.yaml", d))
     assert p.methods.sac_for("sac_constant").gamma == 0.9
     assert p.methods.sac_for("taec").gamma == p.methods.sac.gamma == 0.99

@@ -1,0 +1,319 @@
+"""Build ``data/report/``: every run turned into the paper's tables, figures and claims.
+
+Layout of the output directory:
+
+* ``REPORT.md``: run status, the claims side by side with the paper, the tables, the
+  figures;
+* ``tables/``: ``final``, ``at_iterations``, ``at_wall_time``, ``to_threshold``,
+  ``claims``, ``runs``, ``vae``, ``library`` as CSV, and the first five as Markdown;
+* ``figures/``: ``fig7_curves.png``, ``fig10_ablation.png``, and copies of the library's
+  Fig. 3 and the main VAE's Fig. 9;
+* ``plots/{scenario}/{method}.csv`` and ``plots/ablation/T{T}_z{z}.csv``: seed-mean
+  curves with ``*_lo`` / ``*_hi`` bands, read by the top-level ``plots:`` of dvc.yaml;
+* ``summary.json``: the headline numbers as DVC metrics.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from taec.io import write_csv, write_json
+from taec.params import Params
+from taec.report.claims import CONVERGED_ITERATIONS, VERDICTS, check_claims
+from taec.report.figures import plot_fig7, plot_fig10
+from taec.report.markdown import budget_markdown, final_markdown, threshold_markdown
+from taec.report.runs import CellRuns, expected_cells, load_cell, seed_mean_curve
+from taec.report.tables import budget_table, final_table, threshold_table
+
+__all__ = ["build_report"]
+
+_PLOT_COLUMNS = [
+    "iteration",
+    "wall_time_s",
+    "success_rate",
+    "success_rate_lo",
+    "success_rate_hi",
+    "road_completion",
+    "road_completion_lo",
+    "road_completion_hi",
+    "seeds",
+]
+
+
+def _plain(value: Any) -> Any:
+    """JSON-friendly: NaN / NA -> None, numpy scalars -> Python, floats rounded."""
+    if value is None or value is pd.NA:
+        return None
+    if isinstance(value, float) or hasattr(value, "item"):
+        v = value.item() if hasattr(value, "item") else value
+        if isinstance(v, float):
+            return None if math.isnan(v) else round(v, 4)
+        return v
+    return value
+
+
+def _stage_metrics(data: Path, params: Params) -> tuple[pd.DataFrame, pd.DataFrame, list[str]]:
+    """The VAE and library metrics tables, and the names of absent files."""
+    missing, vae_rows, lib_rows = [], [], []
+    for t in params.library.horizons:
+        path = data / "library" / f"T{t}" / "metrics.json"
+        if path.is_file():
+            m = json.loads(path.read_text())
+            lib_rows.append({"horizon": t, "kept": m.get("kept"), "sliced": m.get("sliced")})
+        else:
+            missing.append(f"library T{t}: {path} missing")
+        for z in params.vae.latent_dims:
+            path = data / "vae" / f"T{t}_z{z}" / "metrics.json"
+            if not path.is_file():
+                missing.append(f"vae T{t}_z{z}: {path} missing")
+                continue
+            m = json.loads(path.read_text())
+            vae_rows.append(
+                {
+                    "model": f"T{t}_z{z}",
+                    "val_ade_m": m["val_ade_m"],
+                    "val_fde_m": m["val_fde_m"],
+                    "val_heading_err_rad": m["val_heading_err_rad"],
+                    "val_speed_err_mps": m["val_speed_err_mps"],
+                    "epochs": m.get("epochs"),
+                }
+            )
+    return pd.DataFrame(vae_rows), pd.DataFrame(lib_rows), missing
+
+
+def _copy_stage_figures(data: Path, params: Params, figures: Path) -> list[str]:
+    """Copy Fig. 3 (library of the main horizon) and Fig. 9 (main VAE); return what is absent."""
+    t, z = params.vae.main_horizon, params.vae.main_latent_dim
+    wanted = {
+        data / "library" / f"T{t}" / "fig3a_paths.png": "fig3a_paths.png",
+        data / "library" / f"T{t}" / "fig3b_speed.png": "fig3b_speed.png",
+        data / "library" / f"T{t}" / "fig3c_occupancy.png": "fig3c_occupancy.png",
+        data / "vae" / f"T{t}_z{z}" / "fig9_latent.png": "fig9_latent.png",
+        data / "vae" / f"T{t}_z{z}" / "fig_reconstructions.png": "fig9_reconstructions.png",
+    }
+    absent = []
+    for src, name in wanted.items():
+        if src.is_file():
+            shutil.copyfile(src, figures / name)
+        else:
+            absent.append(f"figure {name}: {src} missing")
+    return absent
+
+
+def _write_plot_data(cells: list[CellRuns], plots: Path) -> None:
+    for runs in cells:
+        mean = seed_mean_curve(runs)
+        if mean.empty:
+            continue
+        s = runs.spec
+        path = plots / s.scenario / f"{s.method}.csv" if s.kind == "train" else plots / "ablation" / f"{s.name}.csv"
+        write_csv(mean[_PLOT_COLUMNS].round(4), path)
+
+
+def _runs_table(cells: list[CellRuns]) -> pd.DataFrame:
+    rows = []
+    for runs in cells:
+        for seed in runs.spec.seeds:
+            if seed in runs.missing:
+                status, last = "missing", None
+            else:
+                last = int(runs.curves[seed]["iteration"].iloc[-1])
+                status = "partial" if seed in runs.partial else "complete"
+            rows.append(
+                {
+                    "kind": runs.spec.kind,
+                    "cell": runs.spec.name,
+                    "seed": seed,
+                    "status": status,
+                    "last_iteration": last,
+                    "budget": runs.spec.iterations,
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def _summary(
+    final: pd.DataFrame, thresholds: pd.DataFrame, claims: pd.DataFrame, runs: pd.DataFrame
+) -> dict[str, Any]:
+    out: dict[str, Any] = {"train": {}, "ablation": {}}
+    for _, r in final.iterrows():
+        entry = {
+            "final_success_mean": _plain(r["success_mean"]),
+            "final_success_std": _plain(r["success_std"]),
+            "final_completion_mean": _plain(r["completion_mean"]),
+            "final_completion_std": _plain(r["completion_std"]),
+            "best_success": _plain(r["best_success"]),
+            "final_iteration": _plain(r["final_iteration"]),
+            "wall_time_s": _plain(r["wall_time_s"]),
+        }
+        hits = thresholds[thresholds["cell"] == r["cell"]]
+        for _, h in hits.iterrows():
+            entry[f"iterations_to_{round(h['threshold'] * 100)}pct"] = _plain(h["iteration"])
+        if r["kind"] == "train":
+            out["train"].setdefault(r["scenario"], {})[r["method"]] = entry
+        else:
+            out["ablation"][r["cell"]] = entry
+    counts = claims["verdict"].value_counts()
+    out["claims"] = {v.replace(" ", "_"): int(counts.get(v, 0)) for v in VERDICTS}
+    status = runs["status"].value_counts() if len(runs) else pd.Series(dtype=int)
+    out["runs"] = {k: int(status.get(k, 0)) for k in ("complete", "partial", "missing")}
+    return out
+
+
+def _report_md(
+    params: Params,
+    sections: dict[str, str],
+    problems: list[str],
+    claims: pd.DataFrame,
+) -> str:
+    tr, ab, rp = params.train, params.ablation, params.report
+    lines = [
+        "# TaEc-RL reproduction report",
+        "",
+        "Generated by the `aggregate` stage from every run of this params file. Curves and",
+        "figures are means over seeds with a band of ± one (population) std; \"final\" is",
+        f"each seed's mean over its last {rp.final_window} evaluations, then mean ± std over",
+        "seeds. A value at a budget is the last evaluation at or before it; a budget past",
+        "the end of a run gives n/a, never an extrapolation.",
+        "",
+        f"- Train: scenarios {', '.join(params.scenarios.names)}; methods"
+        f" {', '.join(params.methods.names)}; seeds {tr.seeds}; {tr.iterations:,} iterations"
+        f" (gradient steps) per run, evaluated every {tr.eval_every:,} on {tr.eval_episodes}"
+        " fixed episodes.",
+        f"- Ablation: {ab.scenario}, T in {ab.horizons} x z in {ab.latent_dims}, seeds"
+        f" {ab.seeds}, {ab.iterations:,} iterations.",
+        "",
+        "## Runs",
+        "",
+    ]
+    if problems:
+        lines += ["Missing or partial (named, not skipped):", ""]
+        lines += [f"- {p}" for p in problems]
+    else:
+        lines.append("Every expected run is present and complete.")
+    counts = claims["verdict"].value_counts()
+    lines += [
+        "",
+        "## The paper's claims, side by side",
+        "",
+        "Verdicts: " + ", ".join(f"{int(counts.get(v, 0))} {v}" for v in VERDICTS) + "."
+        f" Claims about convergence are judged only on runs of at least {CONVERGED_ITERATIONS:,}"
+        " iterations (\"untested\" below that).",
+        "",
+        claims.rename(columns=str.capitalize).to_markdown(index=False),
+        "",
+        "## Final figures",
+        "",
+        sections["final"],
+        "",
+        "## Success / completion at iteration budgets",
+        "",
+        sections["at_iterations"],
+        "",
+        "## Success / completion at wall-time budgets",
+        "",
+        sections["at_wall_time"],
+        "",
+        "## Iterations to a success threshold (seed-mean curve)",
+        "",
+        sections["to_threshold"],
+        "",
+        "## Figures",
+        "",
+        "Fig. 7: every scenario and method against iterations and wall time.",
+        "",
+        "![Fig. 7](figures/fig7_curves.png)",
+        "",
+        "Fig. 10: the ablation over skill horizon x latent size.",
+        "",
+        "![Fig. 10](figures/fig10_ablation.png)",
+        "",
+        "Fig. 9: the main skill VAE's latent space and reconstructions.",
+        "",
+        "![Fig. 9](figures/fig9_latent.png)",
+        "",
+        "![reconstructions](figures/fig9_reconstructions.png)",
+        "",
+        "Fig. 3: the skill library (paths, speed profiles, end-point occupancy).",
+        "",
+        "![Fig. 3a](figures/fig3a_paths.png)",
+        "![Fig. 3b](figures/fig3b_speed.png)",
+        "![Fig. 3c](figures/fig3c_occupancy.png)",
+        "",
+        "## Skill library and VAE",
+        "",
+        sections["library"],
+        "",
+        sections["vae"],
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
+    """Aggregate every run of ``params`` under ``data`` into the directory ``out``.
+
+    ``out`` should be a fresh (staged) directory; this writes every file listed in the
+    module docstring. Missing or partial runs are named in ``REPORT.md``, in
+    ``tables/runs.csv`` and in the returned summary's ``problems``.
+
+    Returns:
+        The contents of ``summary.json``, plus ``problems``: one line per absent or short
+        run or file.
+    """
+    cells = [load_cell(spec) for spec in expected_cells(params, data)]
+    train = [c for c in cells if c.spec.kind == "train"]
+    ablation = [c for c in cells if c.spec.kind == "ablation"]
+    rp = params.report
+    problems = [p for c in cells for p in c.problems()]
+
+    final = final_table(cells, rp.final_window)
+    at_it = budget_table(cells, "iteration", rp.iteration_budgets)
+    at_wall = budget_table(cells, "wall_time_s", rp.wall_time_budgets_s)
+    to_thr = threshold_table(cells, rp.success_thresholds)
+    claims = check_claims(train, ablation, rp.final_window)
+    runs = _runs_table(cells)
+    vae, library, absent = _stage_metrics(data, params)
+
+    tables, figures, plots = out / "tables", out / "figures", out / "plots"
+    for d in (tables, figures, plots):
+        d.mkdir(parents=True, exist_ok=True)
+    problems += absent + _copy_stage_figures(data, params, figures)
+    expected = {c.spec.name: len(c.spec.seeds) for c in cells}
+    sections = {
+        "final": final_markdown(final),
+        "at_iterations": budget_markdown(at_it, final, "iteration", expected),
+        "at_wall_time": budget_markdown(at_wall, final, "wall_time_s", expected),
+        "to_threshold": threshold_markdown(to_thr, rp.success_thresholds),
+        "claims": claims.to_markdown(index=False),
+        "library": library.to_markdown(index=False) if len(library) else "(no library metrics)",
+        "vae": vae.round(4).to_markdown(index=False) if len(vae) else "(no VAE metrics)",
+    }
+    for name, frame in (
+        ("final", final),
+        ("at_iterations", at_it),
+        ("at_wall_time", at_wall),
+        ("to_threshold", to_thr),
+        ("claims", claims),
+        ("runs", runs),
+        ("vae", vae),
+        ("library", library),
+    ):
+        write_csv(frame.round(4) if name != "claims" else frame, tables / f"{name}.csv")
+    for name in ("final", "at_iterations", "at_wall_time", "to_threshold", "claims"):
+        (tables / f"{name}.md").write_text(sections[name] + "\n")
+
+    plot_fig7(train, params.scenarios.names, figures / "fig7_curves.png")
+    if ablation:
+        plot_fig10(ablation, rp.final_window, figures / "fig10_ablation.png")
+    _write_plot_data(cells, plots)
+    (out / "REPORT.md").write_text(_report_md(params, sections, problems, claims))
+    summary = _summary(final, to_thr, claims, runs)
+    write_json(summary, out / "summary.json")
+    return {**summary, "problems": problems}

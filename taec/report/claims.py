@@ -1,0 +1,300 @@
+"""The paper's headline claims (REFERENCE §1), each checked against the measured runs.
+
+Every claim gets a verdict and the figure it rests on:
+
+* ``reproduced``: the measurement agrees with the paper;
+* ``partly``: it agrees in direction but misses the paper's number or budget;
+* ``not reproduced``: the runs contradict it;
+* ``untested``: the runs are missing or too short to say either way (e.g. the quick
+  profile's 500 iterations against a claim about 10k).
+
+Claims about where methods *converge* are judged only on runs that every seed took to at
+least ``CONVERGED_ITERATIONS``; below that a method that has not learnt yet would look
+like one that never learns. The thresholds below are the paper's, not parameters.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from taec.report.runs import CellRuns, seed_mean_curve
+
+__all__ = ["Claim", "Verdict", "check_claims", "VERDICTS", "CONVERGED_ITERATIONS"]
+
+CONVERGED_ITERATIONS = 20_000
+"""Runs shorter than this are not judged on claims about convergence (twice the 10k at
+which the paper's TaEc-RL passes 90 %)."""
+
+VERDICTS = ("reproduced", "partly", "not reproduced", "untested")
+
+# Paper, Sec. IV: TaEc-RL passes these success rates by about 10k iterations ...
+_EARLY = {"highway": 0.9, "intersection": 0.9, "roundabout": 0.6}
+_EARLY_BY = 10_000
+# ... and converges to about these.
+_CONVERGED = {"highway": 1.0, "intersection": 1.0, "roundabout": 0.8}
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """One claim's outcome."""
+
+    claim: str
+    """The paper's statement, in short."""
+    paper: str
+    """The paper's figure."""
+    measured: str
+    """What we measured, with the numbers."""
+    verdict: str
+    """One of :data:`VERDICTS`."""
+
+
+Claim = Callable[[dict[tuple[str, str], CellRuns], int], list[Verdict]]
+
+
+def _final(runs: CellRuns, window: int) -> float:
+    """Seed-mean of each seed's mean over its last ``window`` evaluations."""
+    return float(np.mean([c["success_rate"].iloc[-window:].mean() for c in runs.curves.values()]))
+
+
+def _first_reach(runs: CellRuns, threshold: float) -> int | None:
+    mean = seed_mean_curve(runs)
+    hit = mean[mean["success_rate"] >= threshold - 1e-9]
+    return int(hit["iteration"].iloc[0]) if len(hit) else None
+
+
+def _its(iteration: int | None) -> str:
+    return "never" if iteration is None else f"at {iteration:,}"
+
+
+def _best(runs: CellRuns) -> float:
+    return float(seed_mean_curve(runs)["success_rate"].max())
+
+
+def _oscillation(runs: CellRuns) -> float:
+    """Mean |change| of the seed-mean success between evaluations, second half of the run."""
+    s = seed_mean_curve(runs)["success_rate"].to_numpy()
+    half = s[len(s) // 2 :]
+    return float(np.abs(np.diff(half)).mean()) if len(half) > 1 else 0.0
+
+
+def _absent(cell: CellRuns | None, label: str) -> Verdict | None:
+    """An ``untested`` verdict when ``cell`` has no loaded seed, else ``None``."""
+    if cell is None or not cell.curves:
+        return Verdict(label, "", "no runs", "untested")
+    return None
+
+
+def _early_success(cells: dict[tuple[str, str], CellRuns], window: int) -> list[Verdict]:
+    out = []
+    for scenario, target in _EARLY.items():
+        label = f"{scenario}: TaEc-RL passes {target:.0%} success by ~{_EARLY_BY:,} iterations"
+        paper = f">= {target:.0%} by ~{_EARLY_BY // 1000}k"
+        cell = cells.get((scenario, "taec"))
+        if (skip := _absent(cell, label)) is not None:
+            out.append(Verdict(label, paper, skip.measured, skip.verdict))
+            continue
+        assert cell is not None
+        at = _first_reach(cell, target)
+        covered = cell.covered_iterations
+        if at is not None and at <= _EARLY_BY:
+            v, m = "reproduced", f"reached {target:.0%} at {at:,} iterations"
+        elif at is not None:
+            v, m = "partly", f"reached {target:.0%} at {at:,} iterations, later than {_EARLY_BY:,}"
+        elif covered < _EARLY_BY:
+            v, m = "untested", f"best {_best(cell):.0%} in runs that end at {covered:,} iterations"
+        else:
+            v = "partly" if _best(cell) >= target - 0.3 else "not reproduced"
+            m = f"never reached {target:.0%} in {covered:,} iterations (best {_best(cell):.0%})"
+        out.append(Verdict(label, paper, f"{m} [{len(cell.curves)} seeds]", v))
+    return out
+
+
+def _converged_success(cells: dict[tuple[str, str], CellRuns], window: int) -> list[Verdict]:
+    out = []
+    for scenario, target in _CONVERGED.items():
+        label = f"{scenario}: TaEc-RL converges to ~{target:.0%} success"
+        cell = cells.get((scenario, "taec"))
+        if (skip := _absent(cell, label)) is not None:
+            out.append(Verdict(label, f"~{target:.0%}", skip.measured, skip.verdict))
+            continue
+        assert cell is not None
+        final, covered = _final(cell, window), cell.covered_iterations
+        m = f"final {final:.0%} at {covered:,} iterations [{len(cell.curves)} seeds]"
+        if covered < CONVERGED_ITERATIONS:
+            v = "untested"
+            m += f" (< {CONVERGED_ITERATIONS:,}: not converged)"
+        elif final >= target - 0.1:
+            v = "reproduced"
+        elif final >= target - 0.3:
+            v = "partly"
+        else:
+            v = "not reproduced"
+        out.append(Verdict(label, f"~{target:.0%}", m, v))
+    return out
+
+
+def _sac_constant(cells: dict[tuple[str, str], CellRuns], window: int) -> list[Verdict]:
+    out = []
+    for scenario, target in _EARLY.items():
+        label = f"{scenario}: SAC-constant close at convergence, several times slower, oscillates"
+        paper = "close final; several x the iterations"
+        taec, sacc = cells.get((scenario, "taec")), cells.get((scenario, "sac_constant"))
+        skip = _absent(taec, label) or _absent(sacc, label)
+        if skip is not None:
+            out.append(Verdict(label, paper, skip.measured, skip.verdict))
+            continue
+        assert taec is not None and sacc is not None
+        covered = min(taec.covered_iterations, sacc.covered_iterations)
+        ft, fs = _final(taec, window), _final(sacc, window)
+        at_t, at_s = _first_reach(taec, target), _first_reach(sacc, target)
+        ot, os_ = _oscillation(taec), _oscillation(sacc)
+        speed = (
+            f"{target:.0%} at {at_s:,} vs {at_t:,} iterations"
+            if at_t is not None and at_s is not None
+            else f"{target:.0%}: TaEc-RL {_its(at_t)}, SAC-constant {_its(at_s)}"
+        )
+        m = (
+            f"final {fs:.0%} vs TaEc-RL {ft:.0%}; {speed}; oscillation {os_:.2f} vs {ot:.2f}"
+            f" ({covered:,} iterations)"
+        )
+        if covered < CONVERGED_ITERATIONS:
+            out.append(Verdict(label, paper, m + f" (< {CONVERGED_ITERATIONS:,})", "untested"))
+            continue
+        close = abs(fs - ft) <= 0.15
+        slower = at_t is not None and (at_s is None or at_s >= 2 * at_t)
+        wobblier = os_ > ot
+        hits = sum((close, slower, wobblier))
+        v = "reproduced" if hits == 3 else "partly" if hits else "not reproduced"
+        out.append(Verdict(label, paper, m, v))
+    return out
+
+
+def _flat_worst(cells: dict[tuple[str, str], CellRuns], window: int) -> list[Verdict]:
+    out = []
+    for scenario in ("highway", "roundabout"):
+        label = f"{scenario}: Flat TaEc-RL is the worst method, near 0% success"
+        flat = cells.get((scenario, "flat_taec"))
+        if (skip := _absent(flat, label)) is not None:
+            out.append(Verdict(label, "~0%, worst", skip.measured, skip.verdict))
+            continue
+        assert flat is not None
+        others = {
+            m: _final(c, window) for (s, m), c in cells.items() if s == scenario and c.curves
+        }
+        final = others.pop("flat_taec")
+        worst = all(final <= f + 1e-9 for f in others.values())
+        m = f"final {final:.0%} at {flat.covered_iterations:,} iterations; others " + ", ".join(
+            f"{k} {f:.0%}" for k, f in sorted(others.items())
+        )
+        if flat.covered_iterations < CONVERGED_ITERATIONS:
+            v = "untested"
+        elif final <= 0.1 and worst:
+            v = "reproduced"
+        elif final <= 0.1 or worst:
+            v = "partly"
+        else:
+            v = "not reproduced"
+        out.append(Verdict(label, "~0%, worst", m, v))
+    return out
+
+
+def _raw_below_half(cells: dict[tuple[str, str], CellRuns], window: int) -> list[Verdict]:
+    out = []
+    for scenario in _EARLY:
+        label = f"{scenario}: SAC and PPO on raw controls stay below 50% success"
+        found = {m: cells.get((scenario, m)) for m in ("sac", "ppo")}
+        loaded = {m: c for m, c in found.items() if c is not None and c.curves}
+        if len(loaded) < 2:
+            absent = ", ".join(m for m in found if m not in loaded)
+            out.append(Verdict(label, "< 50%", f"no runs of {absent}", "untested"))
+            continue
+        best = {m: _best(c) for m, c in loaded.items()}
+        covered = min(c.covered_iterations for c in loaded.values())
+        m = ", ".join(f"{k} best {b:.0%}" for k, b in best.items()) + f" ({covered:,} iterations)"
+        if any(b >= 0.5 for b in best.values()):
+            v = "not reproduced"  # "stays below" is contradicted at any budget
+        elif covered < CONVERGED_ITERATIONS:
+            v = "untested"
+        else:
+            v = "reproduced"
+        out.append(Verdict(label, "< 50%", m, v))
+    return out
+
+
+def _ablation(ablation: dict[tuple[int, int], CellRuns], window: int) -> list[Verdict]:
+    loaded = {k: c for k, c in ablation.items() if c.curves}
+    finals = {k: _final(c, window) for k, c in loaded.items()}
+    covered = min((c.covered_iterations for c in loaded.values()), default=0)
+    short = covered < CONVERGED_ITERATIONS
+    table = ", ".join(f"T{t} z{z} {f:.0%}" for (t, z), f in sorted(finals.items()))
+    at = f" ({covered:,} iterations)"
+    out = []
+
+    label = "ablation: T = 10, z = 5 is the best setting"
+    if (10, 5) not in finals or len(finals) < 2:
+        out.append(Verdict(label, "best", "T10 z5 or its rivals not run", "untested"))
+    else:
+        best_other = max(f for k, f in finals.items() if k != (10, 5))
+        gap = finals[(10, 5)] - best_other
+        v = "reproduced" if gap >= -0.05 else "partly" if gap >= -0.15 else "not reproduced"
+        out.append(Verdict(label, "best", table + at, "untested" if short else v))
+
+    label = "ablation: a horizon of 1 learns poorly"
+    t1 = [f for (t, _), f in finals.items() if t == 1]
+    longer = [f for (t, _), f in finals.items() if t > 1]
+    if not t1 or not longer:
+        out.append(Verdict(label, "poor", "T1 or longer horizons not run", "untested"))
+    else:
+        gap = max(longer) - max(t1)
+        v = "reproduced" if gap >= 0.1 else "partly" if gap > 0 else "not reproduced"
+        m = f"best T1 {max(t1):.0%} vs best T>1 {max(longer):.0%}" + at
+        out.append(Verdict(label, "poor", m, "untested" if short else v))
+
+    label = "ablation: longer horizons need larger latents"
+    best_z = {}
+    for t in sorted({t for t, _ in finals}):
+        row = {z: f for (tt, z), f in finals.items() if tt == t}
+        if len(row) > 1:
+            best_z[t] = max(row, key=lambda z, row=row: (row[z], -z))
+    if len(best_z) < 2:
+        out.append(Verdict(label, "z grows with T", "fewer than two horizons with 2+ latents", "untested"))
+    else:
+        zs = [best_z[t] for t in sorted(best_z)]
+        rising = all(a <= b for a, b in zip(zs, zs[1:], strict=False))
+        m = "best latent per horizon: " + ", ".join(f"T{t} z{z}" for t, z in sorted(best_z.items()))
+        v = "reproduced" if rising and zs[-1] > zs[0] else "partly" if rising else "not reproduced"
+        out.append(Verdict(label, "z grows with T", m + at, "untested" if short else v))
+    return out
+
+
+_TRAIN_CLAIMS: Sequence[Claim] = (
+    _early_success,
+    _converged_success,
+    _sac_constant,
+    _flat_worst,
+    _raw_below_half,
+)
+
+
+def check_claims(
+    train: Sequence[CellRuns], ablation: Sequence[CellRuns], window: int
+) -> pd.DataFrame:
+    """Every headline claim's verdict.
+
+    Args:
+        train: the train cells (any subset of scenarios x methods).
+        ablation: the ablation cells.
+        window: evaluations averaged for "final" figures.
+
+    Returns:
+        Rows ``claim, paper, measured, verdict`` in the paper's order.
+    """
+    by_cell = {(c.spec.scenario, c.spec.method): c for c in train}
+    by_setting = {(c.spec.horizon or 0, c.spec.latent or 0): c for c in ablation}
+    verdicts = [v for claim in _TRAIN_CLAIMS for v in claim(by_cell, window)]
+    verdicts += _ablation(by_setting, window)
+    return pd.DataFrame([v.__dict__ for v in verdicts])

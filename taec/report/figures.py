@@ -1,0 +1,110 @@
+"""The paper's learning-curve figures, regenerated: Fig. 7 (methods) and Fig. 10 (ablation).
+
+Every curve is the seed mean at the evaluations all seeds share, with a band of ± one
+population std over seeds. Against wall time, a curve's x is the seed-mean wall time at
+each evaluation [s].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from taec.plots import plt, save_figure  # taec.plots selects the Agg backend
+from taec.report.runs import CellRuns, seed_mean_curve
+
+__all__ = ["plot_fig7", "plot_fig10", "METHOD_LABELS"]
+
+METHOD_LABELS = {
+    "taec": "TaEc-RL",
+    "flat_taec": "Flat TaEc-RL",
+    "sac": "SAC",
+    "sac_constant": "SAC-constant",
+    "ppo": "PPO",
+}
+_COLOURS = {"taec": "C3", "flat_taec": "C1", "sac": "C0", "sac_constant": "C2", "ppo": "C4"}
+_PANELS = (
+    ("iteration", "success_rate", "iterations (gradient steps)", "success rate"),
+    ("iteration", "road_completion", "iterations (gradient steps)", "road completion"),
+    ("wall_time_s", "success_rate", "wall time [h]", "success rate"),
+    ("wall_time_s", "road_completion", "wall time [h]", "road completion"),
+)
+
+
+def _band(ax: plt.Axes, runs: CellRuns, x: str, y: str, label: str, colour: str) -> None:
+    mean = seed_mean_curve(runs)
+    if mean.empty:
+        return
+    xs = mean[x].to_numpy() / (3600.0 if x == "wall_time_s" else 1.0)
+    ax.plot(xs, mean[y], color=colour, lw=1.6, label=f"{label} ({len(runs.curves)} seeds)")
+    ax.fill_between(xs, mean[f"{y}_lo"], mean[f"{y}_hi"], color=colour, alpha=0.18, lw=0)
+
+
+def plot_fig7(cells: Sequence[CellRuns], scenarios: Sequence[str], final: str | Path) -> None:
+    """Fig. 7: one row per scenario; success and completion against iterations and wall time.
+
+    Args:
+        cells: train cells; one curve per method with its band over seeds.
+        scenarios: row order.
+        final: the PNG path (written atomically).
+    """
+    fig, axes = plt.subplots(
+        len(scenarios), 4, figsize=(17, 3.4 * len(scenarios)), squeeze=False, constrained_layout=True
+    )
+    for row, scenario in zip(axes, scenarios, strict=True):
+        for ax, (x, y, xlabel, ylabel) in zip(row, _PANELS, strict=True):
+            for runs in cells:
+                if runs.spec.scenario == scenario:
+                    m = runs.spec.method
+                    _band(ax, runs, x, y, METHOD_LABELS.get(m, m), _COLOURS.get(m, "k"))
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(ylabel)
+            ax.set_ylim(-0.02, 1.02)
+            ax.grid(alpha=0.3)
+        row[0].set_title(scenario, loc="left", fontweight="bold")
+        row[0].legend(fontsize=7, loc="upper left")
+    fig.suptitle("Fig. 7: success rate and road completion (mean ± std over seeds)")
+    save_figure(fig, final)
+
+
+def plot_fig10(cells: Sequence[CellRuns], window: int, final: str | Path) -> None:
+    """Fig. 10: the ablation. One panel per horizon (a curve per latent size), then a map
+    of final success over horizon x latent.
+
+    Args:
+        cells: ablation cells (``spec.horizon`` and ``spec.latent`` set).
+        window: evaluations averaged per seed for the final figure.
+        final: the PNG path (written atomically).
+    """
+    horizons = sorted({c.spec.horizon or 0 for c in cells})
+    latents = sorted({c.spec.latent or 0 for c in cells})
+    fig, axes = plt.subplots(
+        1, len(horizons) + 1, figsize=(4.4 * (len(horizons) + 1), 3.6), constrained_layout=True
+    )
+    grid = np.full((len(horizons), len(latents)), np.nan)
+    for runs in cells:
+        i, j = horizons.index(runs.spec.horizon or 0), latents.index(runs.spec.latent or 0)
+        _band(axes[i], runs, "iteration", "success_rate", f"z = {runs.spec.latent}", f"C{j}")
+        if runs.curves:
+            grid[i, j] = np.mean([c["success_rate"].iloc[-window:].mean() for c in runs.curves.values()])
+    for ax, t in zip(axes, horizons, strict=False):
+        ax.set_title(f"T = {t}")
+        ax.set_xlabel("iterations (gradient steps)")
+        ax.set_ylabel("success rate")
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper left")
+    ax = axes[-1]
+    im = ax.imshow(grid, vmin=0.0, vmax=1.0, cmap="viridis", origin="lower")
+    ax.set_xticks(range(len(latents)), [str(z) for z in latents])
+    ax.set_yticks(range(len(horizons)), [str(t) for t in horizons])
+    ax.set_xlabel("latent size z")
+    ax.set_ylabel("skill horizon T")
+    ax.set_title("final success (seed mean)")
+    for (i, j), v in np.ndenumerate(grid):
+        ax.text(j, i, "n/a" if np.isnan(v) else f"{v:.0%}", ha="center", va="center", color="w")
+    fig.colorbar(im, ax=ax, shrink=0.8)
+    fig.suptitle("Fig. 10: ablation over skill horizon x latent size (highway, TaEc-RL)")
+    save_figure(fig, final)

@@ -1,0 +1,106 @@
+"""Markdown renderings of the report's tables (pandas ``to_markdown``, i.e. tabulate)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import pandas as pd
+
+from taec.report.figures import METHOD_LABELS
+
+__all__ = ["mean_std", "budget_label", "budget_markdown", "final_markdown", "threshold_markdown"]
+
+
+def mean_std(mean: float, std: float, seeds: int | None = None, expected: int | None = None) -> str:
+    """``"0.90 ± 0.10"``; ``"n/a"`` for NaN; ``" (2/3 seeds)"`` appended when short."""
+    if mean is None or (isinstance(mean, float) and math.isnan(mean)):
+        return "n/a"
+    out = f"{mean:.2f} ± {std:.2f}"
+    if seeds is not None and expected is not None and seeds < expected:
+        out += f" ({seeds}/{expected} seeds)"
+    return out
+
+
+def budget_label(budget: float, unit: str) -> str:
+    """``"2.5k"`` for iterations, ``"4 h"`` / ``"90 s"`` for wall time."""
+    if unit == "iteration":
+        return f"{budget / 1000:g}k" if budget >= 1000 else f"{budget:g}"
+    return f"{budget / 3600:g} h" if budget >= 3600 else f"{budget:g} s"
+
+
+def _row_label(row: pd.Series) -> str:
+    if row["kind"] == "ablation":
+        return str(row["cell"])
+    return f"{row['scenario']} / {METHOD_LABELS.get(row['method'], row['method'])}"
+
+
+def budget_markdown(
+    table: pd.DataFrame, final: pd.DataFrame, unit: str, expected_seeds: dict[str, int]
+) -> str:
+    """Success and completion at each budget (columns) per cell (rows), plus ``final``.
+
+    Args:
+        table: :func:`taec.report.tables.budget_table` rows.
+        final: :func:`taec.report.tables.final_table` rows of the same cells.
+        unit: ``iteration`` or ``wall_time_s``, for the column labels.
+        expected_seeds: cell name -> seeds it should have.
+    """
+    out: dict[str, dict[str, str]] = {}
+    for _, r in table.iterrows():
+        cells = out.setdefault(_row_label(r), {})
+        n = expected_seeds[r["cell"]]
+        cells[budget_label(r["budget"], unit)] = (
+            mean_std(r["success_mean"], r["success_std"], r["seeds"], n)
+            + " / "
+            + mean_std(r["completion_mean"], r["completion_std"])
+        )
+    for _, r in final.iterrows():
+        if not r["seeds"]:
+            out[_row_label(r)] = {k: "no runs" for k in out.get(_row_label(r), {})}
+            out[_row_label(r)]["final"] = "no runs"
+            continue
+        out.setdefault(_row_label(r), {})["final"] = (
+            mean_std(r["success_mean"], r["success_std"], r["seeds"], expected_seeds[r["cell"]])
+            + " / "
+            + mean_std(r["completion_mean"], r["completion_std"])
+            + f" at {r['final_iteration']:,}"
+        )
+    frame = pd.DataFrame.from_dict(out, orient="index").fillna("n/a")
+    frame.index.name = "cell"
+    return frame.to_markdown()
+
+
+def final_markdown(final: pd.DataFrame) -> str:
+    """The final figures per cell: success, completion, best, iterations, wall time."""
+    rows = [
+        {"cell": _row_label(r), "seeds": 0, "final success": "no runs"}
+        if not r["seeds"]
+        else {
+            "cell": _row_label(r),
+            "seeds": r["seeds"],
+            "iterations": f"{r['final_iteration']:,}",
+            "wall time": "n/a" if math.isnan(r["wall_time_s"]) else f"{r['wall_time_s'] / 3600:.2f} h",
+            "final success": mean_std(r["success_mean"], r["success_std"]),
+            "final completion": mean_std(r["completion_mean"], r["completion_std"]),
+            "best seed-mean success": "n/a"
+            if math.isnan(r["best_success"])
+            else f"{r['best_success']:.2f}",
+        }
+        for _, r in final.iterrows()
+    ]
+    return pd.DataFrame(rows).fillna("").to_markdown(index=False)
+
+
+def threshold_markdown(table: pd.DataFrame, thresholds: Sequence[float]) -> str:
+    """Iterations (and wall time) to each success threshold; "never (N it.)" if not reached."""
+    out: dict[str, dict[str, str]] = {}
+    for _, r in table.iterrows():
+        if pd.isna(r["iteration"]):
+            cell = f"never ({r['covered_iterations']:,} it.)" if r["seeds"] else "no runs"
+        else:
+            cell = f"{int(r['iteration']):,} it. ({r['wall_time_s'] / 3600:.2f} h)"
+        out.setdefault(_row_label(r), {})[f"success >= {r['threshold']:g}"] = cell
+    frame = pd.DataFrame.from_dict(out, orient="index")
+    frame.index.name = "cell"
+    return frame[[f"success >= {t:g}" for t in thresholds]].to_markdown()
