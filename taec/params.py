@@ -392,6 +392,10 @@ class BevParams(_FloatsAccepted):
 _METHOD_NAMES = ("taec", "flat_taec", "sac", "sac_constant", "ppo")
 
 
+def _no_overrides() -> dict[str, dict[str, Any]]:
+    return {m: {} for m in _METHOD_NAMES}
+
+
 class SacParams(_FloatsAccepted):
     """SAC hyperparameters (REFERENCE §2: the authors' paper-scale values)."""
 
@@ -431,9 +435,7 @@ class MethodParams(_FloatsAccepted):
     sac: SacParams = Field(default_factory=SacParams)
     """SAC hyperparameters of taec, flat_taec, sac and sac_constant."""
     ppo: PpoParams = Field(default_factory=PpoParams)
-    overrides: dict[str, dict[str, Any]] = Field(
-        default_factory=lambda: {m: {} for m in _METHOD_NAMES}
-    )
+    overrides: dict[str, dict[str, Any]] = Field(default_factory=lambda: _no_overrides())
     """Per-method changes to ``sac`` / ``ppo``, one entry per method in ``names`` (``{}``
     for none), e.g. ``sac_constant: {gamma: 0.9}``. Each ``train`` cell tracks only its
     own entry in DVC, so changing one method's override reruns only that method."""

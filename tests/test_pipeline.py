@@ -18,7 +18,15 @@ from tests.conftest import REPO, TINY, write_params
 
 pytestmark = pytest.mark.slow
 
-_COPY = ("dvc.yaml", "pyproject.toml", "taec", "stages", ".dvc/config", ".dvc/.gitignore")
+_COPY = (
+    "dvc.yaml",
+    "pyproject.toml",
+    "taec",
+    "stages",
+    ".dvc/config",
+    ".dvc/.gitignore",
+    ".dvc/plots",
+)
 
 
 def _sha(path: Path) -> str:
@@ -155,9 +163,69 @@ def test_same_params_give_the_same_library_bytes(repo: Path) -> None:
     ]
     # Same params and seed give the same RL metrics on CPU (wall time lives elsewhere).
     metrics += [repo / summary / "metrics.json" for _, summary in _train_cells()]
+    metrics.append(repo / "data/report/summary.json")
     before = [_sha(f) for f in files + metrics]
     _run([sys.executable, "-m", "dvc", "repro", "--force", "--quiet"], repo)
     assert [_sha(f) for f in files + metrics] == before
+
+
+def _expected_runs() -> int:
+    ab = TINY["ablation"]
+    train = (
+        len(TINY["scenarios"]["names"])
+        * len(TINY["methods"]["names"])
+        * len(TINY["train"]["seeds"])
+    )
+    return train + len(ab["horizons"]) * len(ab["latent_dims"]) * len(ab["seeds"])
+
+
+def test_aggregate_report(repo: Path) -> None:
+    out = repo / "data/report"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runs"] == {"complete": _expected_runs(), "partial": 0, "missing": 0}
+    assert sum(summary["claims"].values()) == len(pd.read_csv(out / "tables/claims.csv"))
+    report = (out / "REPORT.md").read_text()
+    assert "Every expected run is present and complete." in report
+    for png in ("fig7_curves", "fig10_ablation", "fig9_latent", "fig3a_paths", "fig3c_occupancy"):
+        assert (out / f"figures/{png}.png").read_bytes()[:4] == b"\x89PNG"
+        assert f"figures/{png}.png" in report
+    for s in TINY["scenarios"]["names"]:
+        for m in TINY["methods"]["names"]:
+            seed_curve = pd.read_csv(repo / f"data/runs/{s}/{m}/seed0/curve.csv")
+            plot = pd.read_csv(out / f"plots/{s}/{m}.csv")
+            assert plot["success_rate"].tolist() == pytest.approx(
+                seed_curve["success_rate"].round(4).tolist()
+            )  # one seed: the mean is that seed
+    m = json.loads(_run([sys.executable, "-m", "dvc", "metrics", "show", "--json"], repo).stdout)
+    shown = m["workspace"]["data"]["data/report/summary.json"]["data"]
+    assert shown["runs"]["complete"] == _expected_runs()
+
+
+def test_dvc_plots_render_offline(repo: Path, tmp_path: Path) -> None:
+    import vl_convert as vlc
+
+    template = tmp_path / "offline.html"
+    _run([sys.executable, "-m", "taec.report.offline", "template", str(template)], repo)
+    _run(
+        [sys.executable, "-m", "dvc", "plots", "show", "--html-template", str(template),
+         "-o", str(tmp_path / "plots")],
+        repo,
+    )  # fmt: skip
+    html = (tmp_path / "plots/index.html").read_text()
+    assert "https://cdn" not in html and "window.vegaEmbed=" in html
+    s = TINY["scenarios"]["names"][0]
+    name = f"fig7_{s}_success_rate_vs_iterations"
+    assert f"vegaEmbed('#{name}'" in html
+    shown = json.loads(
+        _run([sys.executable, "-m", "dvc", "plots", "show", "--json", name], repo).stdout
+    )
+    spec = shown["data"][name][0]["content"]
+    curves = {row["filename"] for row in spec["data"]["values"]}
+    assert curves == {f"{m}.csv" for m in TINY["methods"]["names"]}
+    # only the paper's other methods, absent from the smoke profile, are reported missing
+    assert all(e["type"] == "FileNotFoundError" for e in shown.get("errors", []))
+    svg = vlc.vegalite_to_svg(spec, vl_version="5.21")  # the same spec, rendered offline
+    assert svg.count("<path") > 5
 
 
 def test_bad_params_under_dvc_lose_nothing(repo: Path) -> None:
@@ -182,3 +250,25 @@ def test_bad_params_under_dvc_lose_nothing(repo: Path) -> None:
         assert [_sha(f) for f in outs] == before
     finally:
         (repo / "params.yaml").write_text(good)
+
+
+def test_experiment_diff_workflow(repo: Path) -> None:
+    """The README's worked example: one method's override reruns only that method."""
+    _run(["git", "add", "-A"], repo)
+    _run(["git", "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "base"], repo)
+    method = TINY["methods"]["names"][-1]
+    r = _run(
+        [sys.executable, "-m", "dvc", "exp", "run", "-n", "g09", "-S",
+         f"+methods.overrides.{method}.gamma=0.9"],
+        repo,
+    )  # fmt: skip
+    ran = sorted(line.split("'")[1] for line in r.stdout.splitlines() if "Running stage" in line)
+    assert ran == sorted(
+        [f"train@{s}-{method}" for s in TINY["scenarios"]["names"]] + ["aggregate"]
+    ), r.stdout
+    diff = _run([sys.executable, "-m", "dvc", "params", "diff", "HEAD", "g09"], repo).stdout
+    assert f"methods.overrides.{method}.gamma" in diff and "0.9" in diff
+    shown = _run([sys.executable, "-m", "dvc", "exp", "show", "--csv"], repo).stdout
+    assert "g09" in shown
+    _run([sys.executable, "-m", "dvc", "metrics", "diff", "HEAD", "g09", "--all"], repo)
+    _run([sys.executable, "-m", "dvc", "plots", "diff", "HEAD", "g09", "--json"], repo)

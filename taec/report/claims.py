@@ -182,9 +182,7 @@ def _flat_worst(cells: dict[tuple[str, str], CellRuns], window: int) -> list[Ver
             out.append(Verdict(label, "~0%, worst", skip.measured, skip.verdict))
             continue
         assert flat is not None
-        others = {
-            m: _final(c, window) for (s, m), c in cells.items() if s == scenario and c.curves
-        }
+        others = {m: _final(c, window) for (s, m), c in cells.items() if s == scenario and c.curves}
         final = others.pop("flat_taec")
         worst = all(final <= f + 1e-9 for f in others.values())
         m = f"final {final:.0%} at {flat.covered_iterations:,} iterations; others " + ", ".join(
@@ -259,9 +257,11 @@ def _ablation(ablation: dict[tuple[int, int], CellRuns], window: int) -> list[Ve
     for t in sorted({t for t, _ in finals}):
         row = {z: f for (tt, z), f in finals.items() if tt == t}
         if len(row) > 1:
-            best_z[t] = max(row, key=lambda z, row=row: (row[z], -z))
+            best_z[t] = max(sorted(row), key=row.__getitem__)  # ties: the smaller z
     if len(best_z) < 2:
-        out.append(Verdict(label, "z grows with T", "fewer than two horizons with 2+ latents", "untested"))
+        out.append(
+            Verdict(label, "z grows with T", "fewer than two horizons with 2+ latents", "untested")
+        )
     else:
         zs = [best_z[t] for t in sorted(best_z)]
         rising = all(a <= b for a, b in zip(zs, zs[1:], strict=False))

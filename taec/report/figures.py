@@ -51,7 +51,11 @@ def plot_fig7(cells: Sequence[CellRuns], scenarios: Sequence[str], final: str | 
         final: the PNG path (written atomically).
     """
     fig, axes = plt.subplots(
-        len(scenarios), 4, figsize=(17, 3.4 * len(scenarios)), squeeze=False, constrained_layout=True
+        len(scenarios),
+        4,
+        figsize=(17, 3.4 * len(scenarios)),
+        squeeze=False,
+        constrained_layout=True,
     )
     for row, scenario in zip(axes, scenarios, strict=True):
         for ax, (x, y, xlabel, ylabel) in zip(row, _PANELS, strict=True):
@@ -64,7 +68,8 @@ def plot_fig7(cells: Sequence[CellRuns], scenarios: Sequence[str], final: str | 
             ax.set_ylim(-0.02, 1.02)
             ax.grid(alpha=0.3)
         row[0].set_title(scenario, loc="left", fontweight="bold")
-        row[0].legend(fontsize=7, loc="upper left")
+        if row[0].get_legend_handles_labels()[0]:
+            row[0].legend(fontsize=7, loc="upper left")
     fig.suptitle("Fig. 7: success rate and road completion (mean ± std over seeds)")
     save_figure(fig, final)
 
@@ -88,14 +93,17 @@ def plot_fig10(cells: Sequence[CellRuns], window: int, final: str | Path) -> Non
         i, j = horizons.index(runs.spec.horizon or 0), latents.index(runs.spec.latent or 0)
         _band(axes[i], runs, "iteration", "success_rate", f"z = {runs.spec.latent}", f"C{j}")
         if runs.curves:
-            grid[i, j] = np.mean([c["success_rate"].iloc[-window:].mean() for c in runs.curves.values()])
+            grid[i, j] = np.mean(
+                [c["success_rate"].iloc[-window:].mean() for c in runs.curves.values()]
+            )
     for ax, t in zip(axes, horizons, strict=False):
         ax.set_title(f"T = {t}")
         ax.set_xlabel("iterations (gradient steps)")
         ax.set_ylabel("success rate")
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper left")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7, loc="upper left")
     ax = axes[-1]
     im = ax.imshow(grid, vmin=0.0, vmax=1.0, cmap="viridis", origin="lower")
     ax.set_xticks(range(len(latents)), [str(z) for z in latents])

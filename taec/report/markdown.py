@@ -80,7 +80,9 @@ def final_markdown(final: pd.DataFrame) -> str:
             "cell": _row_label(r),
             "seeds": r["seeds"],
             "iterations": f"{r['final_iteration']:,}",
-            "wall time": "n/a" if math.isnan(r["wall_time_s"]) else f"{r['wall_time_s'] / 3600:.2f} h",
+            "wall time": "n/a"
+            if math.isnan(r["wall_time_s"])
+            else f"{r['wall_time_s'] / 3600:.2f} h",
             "final success": mean_std(r["success_mean"], r["success_std"]),
             "final completion": mean_std(r["completion_mean"], r["completion_std"]),
             "best seed-mean success": "n/a"

@@ -142,7 +142,10 @@ def seed_mean_curve(runs: CellRuns) -> pd.DataFrame:
     common = set.intersection(*(set(c["iteration"]) for c in runs.curves.values()))
     its = np.array(sorted(common), dtype=np.int64)
     stacked = np.stack(
-        [c.set_index("iteration").loc[its, cols[1:]].to_numpy(np.float64) for c in runs.curves.values()]
+        [
+            c.set_index("iteration").loc[its, cols[1:]].to_numpy(np.float64)
+            for c in runs.curves.values()
+        ]
     )
     mean, std = stacked.mean(0), stacked.std(0)
     out = pd.DataFrame({"iteration": its, "wall_time_s": mean[:, 0]})

@@ -104,7 +104,9 @@ def final_table(cells: Sequence[CellRuns], window: int) -> pd.DataFrame:
             {
                 **_cell_columns(runs),
                 "final_iteration": runs.covered_iterations,
-                "wall_time_s": _mean_std([float(c["wall_time_s"].iloc[-1]) for c in runs.curves.values()])[0],
+                "wall_time_s": _mean_std(
+                    [float(c["wall_time_s"].iloc[-1]) for c in runs.curves.values()]
+                )[0],
                 "success_mean": sm,
                 "success_std": ss,
                 "completion_mean": cm,

@@ -1,0 +1,271 @@
+"""The aggregate stage's library: synthetic runs with known curves give known tables."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from taec.params import Params
+from taec.report import build_report
+from taec.report.claims import check_claims
+from taec.report.offline import offline_template
+from taec.report.runs import CellRuns, CellSpec, expected_cells, load_cell, seed_mean_curve
+from taec.report.tables import budget_table, final_table, threshold_table, value_at_budget
+from tests.conftest import REPO, run_stage, tiny_dict, write_params
+
+ITS = [0, 10, 20, 30]
+
+
+def _curve(
+    success: list[float],
+    completion: list[float] | None = None,
+    wall_per_it: float = 2.0,
+    its: list[int] = ITS,
+) -> pd.DataFrame:
+    n = len(success)
+    return pd.DataFrame(
+        {
+            "iteration": its[:n],
+            "wall_time_s": [i * wall_per_it for i in its[:n]],
+            "env_steps": [i * 10 for i in its[:n]],
+            "success_rate": success,
+            "road_completion": completion or [min(1.0, s + 0.1) for s in success],
+            "crash_rate": [1.0 - s for s in success],
+        }
+    )
+
+
+def _write(data: Path, rel: str, seed: int, curve: pd.DataFrame) -> None:
+    d = data / rel / f"seed{seed}"
+    d.mkdir(parents=True, exist_ok=True)
+    curve.to_csv(d / "curve.csv", index=False)
+
+
+def _params(**train: object) -> Params:
+    d = tiny_dict()
+    d["scenarios"]["names"] = ["highway", "roundabout"]
+    d["methods"]["names"] = ["taec", "sac_constant"]
+    d["train"].update({"seeds": [0, 1], "iterations": 30, **train})
+    d["ablation"].update(
+        {
+            "scenario": "highway",
+            "horizons": [10],
+            "latent_dims": [2, 5],
+            "seeds": [0],
+            "iterations": 30,
+        }
+    )
+    d["report"] = {
+        "iteration_budgets": [10, 20, 100],
+        "wall_time_budgets_s": [25, 1000],
+        "success_thresholds": [0.6, 0.9],
+        "final_window": 2,
+    }
+    return Params.model_validate(d)
+
+
+@pytest.fixture
+def synthetic(tmp_path: Path) -> Path:
+    """highway/taec complete (2 seeds); highway/sac_constant: seed 0 partial, seed 1
+    missing; roundabout: nothing; ablation: T10_z5 complete, T10_z2 missing."""
+    data = tmp_path / "data"
+    _write(data, "runs/highway/taec", 0, _curve([0.0, 0.5, 1.0, 1.0]))
+    _write(data, "runs/highway/taec", 1, _curve([0.0, 0.7, 0.8, 1.0], wall_per_it=4.0))
+    _write(data, "runs/highway/sac_constant", 0, _curve([0.0, 0.2, 0.4]))
+    _write(data, "ablation/T10_z5", 0, _curve([0.0, 0.3, 0.6, 0.9]))
+    return data
+
+
+def _cells(data: Path) -> list[CellRuns]:
+    return [load_cell(s) for s in expected_cells(_params(), data)]
+
+
+def _cell(cells: list[CellRuns], name: str) -> CellRuns:
+    return next(c for c in cells if c.spec.name == name)
+
+
+def test_missing_and_partial_runs_are_named(synthetic: Path) -> None:
+    cells = _cells(synthetic)
+    taec, sacc = _cell(cells, "highway/taec"), _cell(cells, "highway/sac_constant")
+    assert taec.missing == [] and taec.partial == {}
+    assert sacc.missing == [1] and sacc.partial == {0: 20}
+    problems = [p for c in cells for p in c.problems()]
+    assert "train highway/sac_constant seed 1: missing" in problems
+    assert "train highway/sac_constant seed 0: partial, at iteration 20 of 30" in problems
+    for m in ("taec", "sac_constant"):
+        for s in (0, 1):
+            assert f"train roundabout/{m} seed {s}: missing" in problems
+    assert "ablation T10_z2 seed 0: missing" in problems
+    assert len(problems) == 2 + 4 + 1
+
+
+def test_seed_mean_curve_and_bands(synthetic: Path) -> None:
+    mean = seed_mean_curve(_cell(_cells(synthetic), "highway/taec"))
+    assert list(mean["iteration"]) == ITS
+    assert mean["success_rate"].tolist() == pytest.approx([0.0, 0.6, 0.9, 1.0])
+    assert mean["success_rate_std"].tolist() == pytest.approx([0.0, 0.1, 0.1, 0.0])
+    assert mean["success_rate_hi"].tolist() == pytest.approx([0.0, 0.7, 1.0, 1.0])  # clipped
+    assert mean["wall_time_s"].tolist() == pytest.approx([0.0, 30.0, 60.0, 90.0])
+    assert (mean["seeds"] == 2).all()
+
+
+def test_budget_values_are_the_last_evaluation_at_or_before_the_budget() -> None:
+    c = _curve([0.0, 0.5, 1.0, 1.0])
+    assert value_at_budget(c, "iteration", 15) == {"success_rate": 0.5, "road_completion": 0.6}
+    assert value_at_budget(c, "iteration", 30)["success_rate"] == 1.0  # type: ignore[index]
+    assert value_at_budget(c, "iteration", 31) is None  # the run ended before the budget
+    assert value_at_budget(c, "wall_time_s", 45)["success_rate"] == 1.0  # type: ignore[index]
+
+
+def test_budget_tables_give_the_known_values(synthetic: Path) -> None:
+    cells = _cells(synthetic)
+    at = budget_table(cells, "iteration", [10, 20, 100]).set_index(["cell", "budget"])
+    assert at.loc[("highway/taec", 10), "success_mean"] == pytest.approx(0.6)
+    assert at.loc[("highway/taec", 10), "success_std"] == pytest.approx(0.1)
+    assert at.loc[("highway/taec", 20), "completion_mean"] == pytest.approx(0.95)
+    assert at.loc[("highway/taec", 100), "seeds"] == 0  # beyond both runs: no value
+    assert pd.isna(at.loc[("highway/taec", 100), "success_mean"])
+    assert at.loc[("highway/sac_constant", 20), "seeds"] == 1  # seed 1 missing
+    assert at.loc[("roundabout/taec", 10), "seeds"] == 0
+    wall = budget_table(cells, "wall_time_s", [25, 1000]).set_index(["cell", "budget"])
+    # seed 0 (2 s/it): last eval <= 25 s is iteration 10 (0.5); seed 1 (4 s/it): iteration 0
+    assert wall.loc[("highway/taec", 25), "success_mean"] == pytest.approx(0.25)
+    assert wall.loc[("highway/taec", 1000), "seeds"] == 0
+
+
+def test_final_and_thresholds(synthetic: Path) -> None:
+    cells = _cells(synthetic)
+    final = final_table(cells, window=2).set_index("cell")
+    assert final.loc["highway/taec", "success_mean"] == pytest.approx(0.95)  # (1.0, 0.9)
+    assert final.loc["highway/taec", "success_std"] == pytest.approx(0.05)
+    assert final.loc["highway/taec", "final_iteration"] == 30
+    assert final.loc["highway/taec", "wall_time_s"] == pytest.approx(90.0)
+    assert final.loc["highway/taec", "best_success"] == pytest.approx(1.0)
+    assert final.loc["highway/sac_constant", "final_iteration"] == 20
+    thr = threshold_table(cells, [0.6, 0.9]).set_index(["cell", "threshold"])
+    assert thr.loc[("highway/taec", 0.6), "iteration"] == 10  # seed mean exactly 0.6
+    assert thr.loc[("highway/taec", 0.9), "iteration"] == 20
+    assert thr.loc[("highway/taec", 0.9), "wall_time_s"] == pytest.approx(60.0)
+    assert pd.isna(thr.loc[("highway/sac_constant", 0.6), "iteration"])  # never
+    assert thr.loc[("highway/sac_constant", 0.6), "covered_iterations"] == 20
+    assert thr.loc[("T10_z5", 0.9), "iteration"] == 30
+
+
+def _claim_cell(scenario: str, method: str, success: list[float], every: int) -> CellRuns:
+    its = [i * every for i in range(len(success))]
+    spec = CellSpec("train", scenario, method, f"{scenario}/{method}", Path("."), (0,), its[-1])
+    return CellRuns(spec, curves={0: _curve(success, its=its)})
+
+
+def test_claims_verdicts_follow_the_measurements() -> None:
+    train = [
+        _claim_cell("highway", "taec", [0.0, 0.5, 0.9, 0.95, 1.0] + [1.0] * 20, 1000),
+        _claim_cell("intersection", "taec", [0.0] * 11, 1000),  # 10k, never
+        _claim_cell("roundabout", "taec", [0.0, 0.1, 0.2], 250),  # 500 iterations only
+        _claim_cell("highway", "ppo", [0.0, 0.8, 0.1], 250),
+        _claim_cell("highway", "sac", [0.0, 0.1, 0.0], 250),
+    ]
+    v = check_claims(train, [], window=3).set_index("claim")["verdict"]
+    assert v["highway: TaEc-RL passes 90% success by ~10,000 iterations"] == "reproduced"
+    assert v["intersection: TaEc-RL passes 90% success by ~10,000 iterations"] == "not reproduced"
+    assert v["roundabout: TaEc-RL passes 60% success by ~10,000 iterations"] == "untested"
+    assert v["highway: TaEc-RL converges to ~100% success"] == "reproduced"  # 24k iterations
+    assert v["intersection: TaEc-RL converges to ~100% success"] == "untested"  # 10k < 20k
+    # PPO's 80 % contradicts "stays below 50 %" at any budget
+    assert v["highway: SAC and PPO on raw controls stay below 50% success"] == "not reproduced"
+    assert v["roundabout: SAC and PPO on raw controls stay below 50% success"] == "untested"
+    assert v["ablation: T = 10, z = 5 is the best setting"] == "untested"
+    measured = check_claims(train, [], window=3).set_index("claim")["measured"]
+    assert (
+        "reached 90% at 2,000 iterations"
+        in measured["highway: TaEc-RL passes 90% success by ~10,000 iterations"]
+    )
+
+
+def test_build_report_writes_every_output(synthetic: Path, tmp_path: Path) -> None:
+    out = tmp_path / "report"
+    summary = build_report(_params(), synthetic, out)
+    for rel in (
+        "REPORT.md",
+        "summary.json",
+        "tables/final.csv",
+        "tables/final.md",
+        "tables/at_iterations.md",
+        "tables/at_wall_time.md",
+        "tables/to_threshold.md",
+        "tables/claims.md",
+        "tables/runs.csv",
+        "figures/fig7_curves.png",
+        "figures/fig10_ablation.png",
+        "plots/highway/taec.csv",
+        "plots/ablation/T10_z5.csv",
+    ):
+        assert (out / rel).is_file(), rel
+    assert not (out / "plots/roundabout").exists()  # no runs: no curve, not an empty one
+    report = (out / "REPORT.md").read_text()
+    assert "train highway/sac_constant seed 1: missing" in report
+    assert "| highway / TaEc-RL" in report and "0.95 ± 0.05" in report
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert on_disk == {k: v for k, v in summary.items() if k != "problems"}
+    taec = on_disk["train"]["highway"]["taec"]
+    assert taec["final_success_mean"] == 0.95 and taec["iterations_to_90pct"] == 20
+    assert on_disk["train"]["highway"]["sac_constant"]["iterations_to_60pct"] is None
+    assert on_disk["runs"] == {"complete": 3, "partial": 1, "missing": 6}
+    plot = pd.read_csv(out / "plots/highway/taec.csv")
+    assert list(plot.columns) == [
+        "iteration", "wall_time_s", "success_rate", "success_rate_lo", "success_rate_hi",
+        "road_completion", "road_completion_lo", "road_completion_hi", "seeds",
+    ]  # fmt: skip
+    runs = pd.read_csv(out / "tables/runs.csv")
+    assert (runs["status"] == "missing").sum() == 6
+
+
+def test_corrupt_curve_is_an_error_not_a_missing_run(synthetic: Path) -> None:
+    path = synthetic / "runs/highway/taec/seed0/curve.csv"
+    pd.read_csv(path).drop(columns="success_rate").to_csv(path, index=False)
+    with pytest.raises(ValueError, match="success_rate"):
+        _cells(synthetic)
+
+
+def test_stage_rejects_bad_params_before_touching_the_report(tmp_path: Path) -> None:
+    report = tmp_path / "data/report"
+    report.mkdir(parents=True)
+    (report / "REPORT.md").write_text("previous")
+    d = tiny_dict()
+    d["report"]["success_thresholds"] = [0.6, 2.0]
+    params = write_params(tmp_path / "params.yaml", d)
+    r = run_stage("stages/aggregate.py", "--params", str(params), "--data", str(tmp_path / "data"))
+    assert r.returncode == 2
+    assert "report.success_thresholds" in r.stdout + r.stderr
+    assert (report / "REPORT.md").read_text() == "previous"
+
+
+def test_offline_template_inlines_the_libraries() -> None:
+    html = offline_template()
+    assert html.count("{plot_divs}") == 1 and "{scripts}" not in html
+    assert "window.vegaEmbed=" in html and "window.vegaLite=" in html
+    assert "<script src" not in html and "cdn.jsdelivr" not in html
+    assert (REPO / ".dvc/plots/taec_band.json").is_file()
+
+
+def _ablation_cell(t: int, z: int, final: float) -> CellRuns:
+    its = [i * 5000 for i in range(6)]  # to 25k: past the convergence bar
+    spec = CellSpec("ablation", "highway", "taec", f"T{t}_z{z}", Path("."), (0,), its[-1], t, z)
+    return CellRuns(spec, curves={0: _curve([0.0, 0.1, 0.2, final, final, final], its=its)})
+
+
+def test_ablation_claims() -> None:
+    finals = {(1, 2): 0.1, (1, 5): 0.2, (10, 2): 0.7, (10, 5): 0.95, (20, 2): 0.3, (20, 10): 0.9}
+    cells = [_ablation_cell(t, z, f) for (t, z), f in finals.items()]
+    v = check_claims([], cells, window=3).set_index("claim")["verdict"]
+    assert v["ablation: T = 10, z = 5 is the best setting"] == "reproduced"
+    assert v["ablation: a horizon of 1 learns poorly"] == "reproduced"
+    assert v["ablation: longer horizons need larger latents"] == "reproduced"  # z 5, 5, 10
+    finals[(1, 5)], finals[(10, 5)] = 1.0, 0.9  # now T1 z5 beats everything
+    cells = [_ablation_cell(t, z, f) for (t, z), f in finals.items()]
+    v = check_claims([], cells, window=3).set_index("claim")["verdict"]
+    assert v["ablation: T = 10, z = 5 is the best setting"] == "partly"  # 10 points behind
+    assert v["ablation: a horizon of 1 learns poorly"] == "not reproduced"
