@@ -8,7 +8,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.taec-installed
 
-.PHONY: setup repro test bench lint clean-venv
+.PHONY: setup repro test bench lint plots clean-venv
 
 setup: $(STAMP)
 
@@ -17,6 +17,8 @@ $(STAMP): pyproject.toml
 	# Pin torch first: an unpinned torch would pull a multi-GB CUDA build.
 	$(BIN)/python -m pip install --quiet torch==2.13.0
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	# Offline `dvc plots`: vega inlined into .dvc/tmp, set in .dvc/config.local.
+	$(BIN)/python -m taec.report.offline template --configure
 	@touch $(STAMP)
 
 repro: setup
@@ -28,6 +30,9 @@ test: setup
 
 bench: setup
 	$(BIN)/python benchmarks/lattice.py
+
+plots: setup   # every dvc plot (Fig. 7, Fig. 10, ...) as offline HTML in dvc_plots/
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/dvc plots show
 
 lint: setup
 	$(BIN)/ruff check taec stages tests benchmarks

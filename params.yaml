@@ -113,7 +113,7 @@ methods:
   ppo: {lr: 0.0003, gamma: 0.99, n_steps: 2048, batch_size: 64, n_epochs: 10}
   # Per-method changes to sac / ppo (their keys), one entry per method: DVC tracks
   # methods.overrides.<method> per train cell, so an override reruns that method only:
-  #   dvc exp run -S '+methods.overrides.sac_constant.gamma=0.9'
+  #   dvc exp run -S '++methods.overrides.sac_constant.gamma=0.9'
   overrides: {taec: {}, flat_taec: {}, sac: {}, sac_constant: {}, ppo: {}}
 
 # RL runs: budgets in gradient steps, evaluation on fixed seeds disjoint from training.

@@ -59,6 +59,8 @@ TINY: dict[str, Any] = {
     "bev": {"size_px": 64, "m_per_px": 0.8},
     "methods": {
         "names": ["taec", "sac_constant"],
+        "latent_box": 2.0,
+        "encoder": "lean",
         "features_dim": 32,
         "sac": {"learning_starts": 10, "batch_size": 8, "buffer_size": 500},
         "ppo": {"n_steps": 16, "batch_size": 8, "n_epochs": 2},

@@ -259,7 +259,7 @@ def test_experiment_diff_workflow(repo: Path) -> None:
     method = TINY["methods"]["names"][-1]
     r = _run(
         [sys.executable, "-m", "dvc", "exp", "run", "-n", "g09", "-S",
-         f"+methods.overrides.{method}.gamma=0.9"],
+         f"++methods.overrides.{method}.gamma=0.9"],
         repo,
     )  # fmt: skip
     ran = sorted(line.split("'")[1] for line in r.stdout.splitlines() if "Running stage" in line)

@@ -3,15 +3,16 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from taec.params import Params
-from taec.report import build_report
+from taec.report import build_report, offline
 from taec.report.claims import check_claims
-from taec.report.offline import offline_template
 from taec.report.runs import CellRuns, CellSpec, expected_cells, load_cell, seed_mean_curve
 from taec.report.tables import budget_table, final_table, threshold_table, value_at_budget
 from tests.conftest import REPO, run_stage, tiny_dict, write_params
@@ -243,11 +244,18 @@ def test_stage_rejects_bad_params_before_touching_the_report(tmp_path: Path) -> 
     assert (report / "REPORT.md").read_text() == "previous"
 
 
-def test_offline_template_inlines_the_libraries() -> None:
-    html = offline_template()
+def test_offline_template_inlines_the_libraries_and_configures_dvc(tmp_path: Path) -> None:
+    subprocess.run(["git", "init", "-q"], cwd=tmp_path, check=True)
+    subprocess.run([sys.executable, "-m", "dvc", "init", "-q"], cwd=tmp_path, check=True)
+    path = tmp_path / ".dvc/tmp/offline_plots.html"
+    assert offline.main(["template", str(path), "--configure"]) == 0
+    html = path.read_text()
     assert html.count("{plot_divs}") == 1 and "{scripts}" not in html
     assert "window.vegaEmbed=" in html and "window.vegaLite=" in html
     assert "<script src" not in html and "cdn.jsdelivr" not in html
+    local = (tmp_path / ".dvc/config.local").read_text()
+    assert "html_template = tmp/offline_plots.html" in local
+    assert offline.main(["template", str(tmp_path / "elsewhere.html"), "--configure"]) == 2
     assert (REPO / ".dvc/plots/taec_band.json").is_file()
 
 

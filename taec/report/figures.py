@@ -2,7 +2,7 @@
 
 Every curve is the seed mean at the evaluations all seeds share, with a band of ± one
 population std over seeds. Against wall time, a curve's x is the seed-mean wall time at
-each evaluation [s].
+each evaluation (in hours, or minutes when every run is under two hours).
 """
 
 from __future__ import annotations
@@ -28,17 +28,20 @@ _COLOURS = {"taec": "C3", "flat_taec": "C1", "sac": "C0", "sac_constant": "C2", 
 _PANELS = (
     ("iteration", "success_rate", "iterations (gradient steps)", "success rate"),
     ("iteration", "road_completion", "iterations (gradient steps)", "road completion"),
-    ("wall_time_s", "success_rate", "wall time [h]", "success rate"),
-    ("wall_time_s", "road_completion", "wall time [h]", "road completion"),
+    ("wall_time_s", "success_rate", "wall time", "success rate"),
+    ("wall_time_s", "road_completion", "wall time", "road completion"),
 )
 
 
-def _band(ax: plt.Axes, runs: CellRuns, x: str, y: str, label: str, colour: str) -> None:
+def _band(
+    ax: plt.Axes, runs: CellRuns, x: str, y: str, label: str, colour: str, x_scale: float = 1.0
+) -> None:
     mean = seed_mean_curve(runs)
     if mean.empty:
         return
-    xs = mean[x].to_numpy() / (3600.0 if x == "wall_time_s" else 1.0)
-    ax.plot(xs, mean[y], color=colour, lw=1.6, label=f"{label} ({len(runs.curves)} seeds)")
+    xs = mean[x].to_numpy() / x_scale
+    n = len(runs.curves)
+    ax.plot(xs, mean[y], color=colour, lw=1.6, label=f"{label} ({n} seed{'s' * (n != 1)})")
     ax.fill_between(xs, mean[f"{y}_lo"], mean[f"{y}_hi"], color=colour, alpha=0.18, lw=0)
 
 

@@ -9,11 +9,17 @@ has no ``{scripts}`` placeholder, so DVC adds no CDN tags.
     taec-plots template                 # -> .dvc/tmp/offline_plots.html
     dvc plots show --html-template .dvc/tmp/offline_plots.html
     dvc plots diff quick quick-g09 --html-template .dvc/tmp/offline_plots.html
+
+``taec-plots template --configure`` also sets ``plots.html_template`` in the repository's
+``.dvc/config.local``, so that plain ``dvc plots show`` / ``diff`` are offline
+(``make setup`` does this).
 """
 
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 from importlib.metadata import version
 from pathlib import Path
 
@@ -85,10 +91,27 @@ def main(argv: list[str] | None = None) -> int:
     sub = ap.add_subparsers(dest="command", required=True)
     t = sub.add_parser("template", help="write the offline HTML template for dvc plots")
     t.add_argument("path", nargs="?", type=Path, default=DEFAULT_PATH)
+    t.add_argument(
+        "--configure",
+        action="store_true",
+        help="also set plots.html_template in .dvc/config.local (PATH must be under .dvc/)",
+    )
     args = ap.parse_args(argv)
     path = write_offline_template(args.path)
-    size = path.stat().st_size / 1e6
-    print(f"wrote {path} ({size:.1f} MB); use: dvc plots show --html-template {path}")
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
+    if not args.configure:
+        print(f"use: dvc plots show --html-template {path}")
+        return 0
+    dvc_dir = path.resolve().parent
+    while dvc_dir.name != ".dvc":
+        if dvc_dir == dvc_dir.parent:
+            print(f"error: --configure needs PATH inside a .dvc/ directory, got {path}")
+            return 2
+        dvc_dir = dvc_dir.parent
+    rel = path.resolve().relative_to(dvc_dir).as_posix()  # DVC reads it relative to .dvc/
+    cmd = [sys.executable, "-m", "dvc", "config", "--local", "plots.html_template", rel]
+    subprocess.run(cmd, cwd=dvc_dir.parent, check=True)
+    print(f"dvc plots show / diff now use {path} (plots.html_template in .dvc/config.local)")
     return 0
 
 
