@@ -170,11 +170,23 @@ def _summary(
     return out
 
 
+_FIGURES = (
+    ("fig7_curves.png", "Fig. 7: every scenario and method against iterations and wall time"),
+    ("fig10_ablation.png", "Fig. 10: the ablation over skill horizon x latent size"),
+    ("fig9_latent.png", "Fig. 9: the main skill VAE's latent space"),
+    ("fig9_reconstructions.png", "The main skill VAE's reconstructions"),
+    ("fig3a_paths.png", "Fig. 3a: raw trajectories and the library's skills"),
+    ("fig3b_speed.png", "Fig. 3b: speed profiles"),
+    ("fig3c_occupancy.png", "Fig. 3c: occupancy of the skill end points"),
+)
+
+
 def _report_md(
     params: Params,
     sections: dict[str, str],
     problems: list[str],
     claims: pd.DataFrame,
+    figures: set[str],
 ) -> str:
     tr, ab, rp = params.train, params.ablation, params.report
     lines = [
@@ -230,26 +242,13 @@ def _report_md(
         "",
         "## Figures",
         "",
-        "Fig. 7: every scenario and method against iterations and wall time.",
-        "",
-        "![Fig. 7](figures/fig7_curves.png)",
-        "",
-        "Fig. 10: the ablation over skill horizon x latent size.",
-        "",
-        "![Fig. 10](figures/fig10_ablation.png)",
-        "",
-        "Fig. 9: the main skill VAE's latent space and reconstructions.",
-        "",
-        "![Fig. 9](figures/fig9_latent.png)",
-        "",
-        "![reconstructions](figures/fig9_reconstructions.png)",
-        "",
-        "Fig. 3: the skill library (paths, speed profiles, end-point occupancy).",
-        "",
-        "![Fig. 3a](figures/fig3a_paths.png)",
-        "![Fig. 3b](figures/fig3b_speed.png)",
-        "![Fig. 3c](figures/fig3c_occupancy.png)",
-        "",
+    ]
+    for name, caption in _FIGURES:
+        if name in figures:
+            lines += [caption, "", f"![{caption}](figures/{name})", ""]
+        else:
+            lines += [f"{caption}: not drawn (its inputs are missing).", ""]
+    lines += [
         "## Skill library and VAE",
         "",
         sections["library"],
@@ -313,11 +312,13 @@ def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
     for name in ("final", "at_iterations", "at_wall_time", "to_threshold", "claims"):
         (tables / f"{name}.md").write_text(sections[name] + "\n")
 
-    plot_fig7(train, params.scenarios.names, figures / "fig7_curves.png")
-    if ablation:
+    if any(c.curves for c in train):
+        plot_fig7(train, params.scenarios.names, figures / "fig7_curves.png")
+    if any(c.curves for c in ablation):
         plot_fig10(ablation, rp.final_window, figures / "fig10_ablation.png")
     _write_plot_data(cells, plots)
-    (out / "REPORT.md").write_text(_report_md(params, sections, problems, claims))
+    drawn = {p.name for p in figures.glob("*.png")}
+    (out / "REPORT.md").write_text(_report_md(params, sections, problems, claims, drawn))
     summary = _summary(final, to_thr, claims, runs)
     write_json(summary, out / "summary.json")
     return {**summary, "problems": problems}

@@ -66,6 +66,11 @@ def _first_reach(runs: CellRuns, threshold: float) -> int | None:
     return int(hit["iteration"].iloc[0]) if len(hit) else None
 
 
+def _seeds(runs: CellRuns) -> str:
+    n = len(runs.curves)
+    return f"{n} seed" if n == 1 else f"{n} seeds"
+
+
 def _its(iteration: int | None) -> str:
     return "never" if iteration is None else f"at {iteration:,}"
 
@@ -109,7 +114,7 @@ def _early_success(cells: dict[tuple[str, str], CellRuns], window: int) -> list[
         else:
             v = "partly" if _best(cell) >= target - 0.3 else "not reproduced"
             m = f"never reached {target:.0%} in {covered:,} iterations (best {_best(cell):.0%})"
-        out.append(Verdict(label, paper, f"{m} [{len(cell.curves)} seeds]", v))
+        out.append(Verdict(label, paper, f"{m} [{_seeds(cell)}]", v))
     return out
 
 
@@ -123,7 +128,7 @@ def _converged_success(cells: dict[tuple[str, str], CellRuns], window: int) -> l
             continue
         assert cell is not None
         final, covered = _final(cell, window), cell.covered_iterations
-        m = f"final {final:.0%} at {covered:,} iterations [{len(cell.curves)} seeds]"
+        m = f"final {final:.0%} at {covered:,} iterations [{_seeds(cell)}]"
         if covered < CONVERGED_ITERATIONS:
             v = "untested"
             m += f" (< {CONVERGED_ITERATIONS:,}: not converged)"
