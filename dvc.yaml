@@ -4,6 +4,8 @@
 # spelled out in params.yaml, so no default in taec/params.py changes a result unseen.
 # Outputs persist (DVC does not delete them before a stage runs): every stage validates
 # params first and swaps its outputs in atomically, so a failed run loses nothing.
+# Metrics and plots are cached like every output: data/ is not in git, so DVC reads an
+# experiment's metrics and curves from its cache (`dvc metrics diff`, `dvc plots diff`).
 stages:
   generate:
     cmd: python stages/generate.py
@@ -24,7 +26,6 @@ stages:
           persist: true
     metrics:
       - data/raw/summary.json:
-          cache: false
           persist: true
 
   library:
@@ -46,7 +47,6 @@ stages:
           persist: true
     metrics:
       - data/library/T${item.horizon}/metrics.json:
-          cache: false
           persist: true
     plots:
       - data/library/T${item.horizon}/endpoints.csv:
@@ -83,11 +83,9 @@ stages:
       - data/vae/T${item.horizon}_z${item.latent}/model.pt:
           persist: true
       - data/vae/T${item.horizon}_z${item.latent}/timing.json:
-          cache: false
           persist: true
     metrics:
       - data/vae/T${item.horizon}_z${item.latent}/metrics.json:
-          cache: false
           persist: true
     plots:
       - data/vae/T${item.horizon}_z${item.latent}/curves.csv:
@@ -120,7 +118,6 @@ stages:
           persist: true
     metrics:
       - data/scenarios/${item.name}/summary.json:
-          cache: false
           persist: true
 
   # RL: one cell per scenario x method; its seeds run in parallel through Ray.
@@ -168,7 +165,6 @@ stages:
           persist: true
     metrics:
       - data/summary/train/${item.scenario}/${item.method}/metrics.json:
-          cache: false
           persist: true
     plots:
       - data/summary/train/${item.scenario}/${item.method}/curve.csv:
@@ -213,7 +209,6 @@ stages:
           persist: true
     metrics:
       - data/summary/ablation/T${item.horizon}_z${item.latent}/metrics.json:
-          cache: false
           persist: true
     plots:
       - data/summary/ablation/T${item.horizon}_z${item.latent}/curve.csv:
@@ -250,13 +245,10 @@ stages:
           persist: true
       - data/report/figures:
           persist: true
-      # cache: false, so every experiment's commit carries its curves for `dvc plots diff`
       - data/report/plots:
-          cache: false
           persist: true
     metrics:
       - data/report/summary.json:
-          cache: false
           persist: true
 
 # Fig. 7 and Fig. 10 as DVC plots: one curve per method (per ablation cell), the band

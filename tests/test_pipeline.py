@@ -266,9 +266,22 @@ def test_experiment_diff_workflow(repo: Path) -> None:
     assert ran == sorted(
         [f"train@{s}-{method}" for s in TINY["scenarios"]["names"]] + ["aggregate"]
     ), r.stdout
-    diff = _run([sys.executable, "-m", "dvc", "params", "diff", "HEAD", "g09"], repo).stdout
+    dvc = [sys.executable, "-m", "dvc"]
+    diff = _run([*dvc, "params", "diff", "HEAD", "g09"], repo).stdout
     assert f"methods.overrides.{method}.gamma" in diff and "0.9" in diff
-    shown = _run([sys.executable, "-m", "dvc", "exp", "show", "--csv"], repo).stdout
-    assert "g09" in shown
-    _run([sys.executable, "-m", "dvc", "metrics", "diff", "HEAD", "g09", "--all"], repo)
-    _run([sys.executable, "-m", "dvc", "plots", "diff", "HEAD", "g09", "--json"], repo)
+    # metrics of both revisions are read back (data/ is not in git: from the DVC cache)
+    metrics = json.loads(
+        _run([*dvc, "metrics", "diff", "HEAD", "g09", "--all", "--json"], repo).stdout
+    )
+    report = metrics["diff"]["data/report/summary.json"]
+    s = TINY["scenarios"]["names"][0]
+    row = report[f"train.{s}.{method}.final_success_mean"]
+    assert row["old"] is not None and row["new"] is not None
+    shown = json.loads(_run([*dvc, "exp", "show", "--json"], repo).stdout)
+    exps = [e for base in shown for e in (base.get("experiments") or [])]
+    g09 = next(e for e in exps if e["name"] == "g09")["revs"][0]["data"]
+    assert "data/report/summary.json" in g09["metrics"]
+    plots = json.loads(_run([*dvc, "plots", "diff", "HEAD", "g09", "--json"], repo).stdout)
+    name = f"fig7_{s}_success_rate_vs_iterations"
+    revs = {row["rev"] for row in plots["data"][name][0]["content"]["data"]["values"]}
+    assert len(revs) == 2, revs  # one curve per method and revision
