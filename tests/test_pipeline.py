@@ -273,7 +273,7 @@ def test_experiment_diff_workflow(repo: Path) -> None:
     metrics = json.loads(
         _run([*dvc, "metrics", "diff", "HEAD", "g09", "--all", "--json"], repo).stdout
     )
-    report = metrics["diff"]["data/report/summary.json"]
+    report = metrics["data/report/summary.json"]
     s = TINY["scenarios"]["names"][0]
     row = report[f"train.{s}.{method}.final_success_mean"]
     assert row["old"] is not None and row["new"] is not None
