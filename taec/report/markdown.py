@@ -9,7 +9,14 @@ import pandas as pd
 
 from taec.report.figures import METHOD_LABELS
 
-__all__ = ["mean_std", "budget_label", "budget_markdown", "final_markdown", "threshold_markdown"]
+__all__ = [
+    "mean_std",
+    "wall_label",
+    "budget_label",
+    "budget_markdown",
+    "final_markdown",
+    "threshold_markdown",
+]
 
 
 def mean_std(mean: float, std: float, seeds: int | None = None, expected: int | None = None) -> str:
@@ -20,6 +27,13 @@ def mean_std(mean: float, std: float, seeds: int | None = None, expected: int | 
     if seeds is not None and expected is not None and seeds < expected:
         out += f" ({seeds}/{expected} seeds)"
     return out
+
+
+def wall_label(seconds: float) -> str:
+    """``"2.31 h"`` from an hour up, else ``"4.2 min"``; ``"n/a"`` for NaN."""
+    if math.isnan(seconds):
+        return "n/a"
+    return f"{seconds / 3600:.2f} h" if seconds >= 3600 else f"{seconds / 60:.1f} min"
 
 
 def budget_label(budget: float, unit: str) -> str:
@@ -80,9 +94,7 @@ def final_markdown(final: pd.DataFrame) -> str:
             "cell": _row_label(r),
             "seeds": r["seeds"],
             "iterations": f"{r['final_iteration']:,}",
-            "wall time": "n/a"
-            if math.isnan(r["wall_time_s"])
-            else f"{r['wall_time_s'] / 3600:.2f} h",
+            "wall time": wall_label(r["wall_time_s"]),
             "final success": mean_std(r["success_mean"], r["success_std"]),
             "final completion": mean_std(r["completion_mean"], r["completion_std"]),
             "best seed-mean success": "n/a"
@@ -101,7 +113,7 @@ def threshold_markdown(table: pd.DataFrame, thresholds: Sequence[float]) -> str:
         if pd.isna(r["iteration"]):
             cell = f"never ({r['covered_iterations']:,} it.)" if r["seeds"] else "no runs"
         else:
-            cell = f"{int(r['iteration']):,} it. ({r['wall_time_s'] / 3600:.2f} h)"
+            cell = f"{int(r['iteration']):,} it. ({wall_label(r['wall_time_s'])})"
         out.setdefault(_row_label(r), {})[f"success >= {r['threshold']:g}"] = cell
     frame = pd.DataFrame.from_dict(out, orient="index")
     frame.index.name = "cell"
