@@ -197,7 +197,8 @@ def test_aggregate_report(repo: Path) -> None:
                 seed_curve["success_rate"].round(4).tolist()
             )  # one seed: the mean is that seed
     m = json.loads(_run([sys.executable, "-m", "dvc", "metrics", "show", "--json"], repo).stdout)
-    shown = m["workspace"]["data"]["data/report/summary.json"]["data"]
+    (workspace,) = m.values()  # one revision: the workspace
+    shown = workspace["data"]["data/report/summary.json"]["data"]
     assert shown["runs"]["complete"] == _expected_runs()
 
 
