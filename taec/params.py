@@ -435,7 +435,7 @@ class MethodParams(_FloatsAccepted):
     sac: SacParams = Field(default_factory=SacParams)
     """SAC hyperparameters of taec, flat_taec, sac and sac_constant."""
     ppo: PpoParams = Field(default_factory=PpoParams)
-    overrides: dict[str, dict[str, Any]] = Field(default_factory=lambda: _no_overrides())
+    overrides: dict[str, dict[str, Any]] = Field(default_factory=_no_overrides)
     """Per-method changes to ``sac`` / ``ppo``, one entry per method in ``names`` (``{}``
     for none), e.g. ``sac_constant: {gamma: 0.9}``. Each ``train`` cell tracks only its
     own entry in DVC, so changing one method's override reruns only that method."""

@@ -29,7 +29,7 @@ from taec.params import Params
 from taec.report.claims import CONVERGED_ITERATIONS, VERDICTS, check_claims
 from taec.report.figures import plot_fig7, plot_fig10
 from taec.report.markdown import budget_markdown, final_markdown, threshold_markdown
-from taec.report.runs import CellRuns, expected_cells, load_cell, seed_mean_curve
+from taec.report.runs import CellRuns, expected_cells, load_cell
 from taec.report.tables import budget_table, final_table, threshold_table
 
 __all__ = ["build_report"]
@@ -51,11 +51,10 @@ def _plain(value: Any) -> Any:
     """JSON-friendly: NaN / NA -> None, numpy scalars -> Python, floats rounded."""
     if value is None or value is pd.NA:
         return None
-    if isinstance(value, float) or hasattr(value, "item"):
-        v = value.item() if hasattr(value, "item") else value
-        if isinstance(v, float):
-            return None if math.isnan(v) else round(v, 4)
-        return v
+    if hasattr(value, "item"):  # numpy scalar
+        value = value.item()
+    if isinstance(value, float):
+        return None if math.isnan(value) else round(value, 4)
     return value
 
 
@@ -109,7 +108,7 @@ def _copy_stage_figures(data: Path, params: Params, figures: Path) -> list[str]:
 
 def _write_plot_data(cells: list[CellRuns], plots: Path) -> None:
     for runs in cells:
-        mean = seed_mean_curve(runs)
+        mean = runs.mean
         if mean.empty:
             continue
         s = runs.spec

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from taec.report.runs import CellRuns, seed_mean_curve
+from taec.report.runs import CellRuns
 
 __all__ = ["Claim", "Verdict", "check_claims", "VERDICTS", "CONVERGED_ITERATIONS"]
 
@@ -57,13 +57,12 @@ Claim = Callable[[dict[tuple[str, str], CellRuns], int], list[Verdict]]
 
 def _final(runs: CellRuns, window: int) -> float:
     """Seed-mean of each seed's mean over its last ``window`` evaluations."""
-    return float(np.mean([c["success_rate"].iloc[-window:].mean() for c in runs.curves.values()]))
+    return float(np.mean(runs.final_per_seed(window)))
 
 
 def _first_reach(runs: CellRuns, threshold: float) -> int | None:
-    mean = seed_mean_curve(runs)
-    hit = mean[mean["success_rate"] >= threshold - 1e-9]
-    return int(hit["iteration"].iloc[0]) if len(hit) else None
+    hit = runs.first_reaching(threshold)
+    return None if hit is None else int(hit["iteration"])
 
 
 def _seeds(runs: CellRuns) -> str:
@@ -76,21 +75,20 @@ def _its(iteration: int | None) -> str:
 
 
 def _best(runs: CellRuns) -> float:
-    return float(seed_mean_curve(runs)["success_rate"].max())
+    return float(runs.mean["success_rate"].max())
 
 
 def _oscillation(runs: CellRuns) -> float:
     """Mean |change| of the seed-mean success between evaluations, second half of the run."""
-    s = seed_mean_curve(runs)["success_rate"].to_numpy()
+    s = runs.mean["success_rate"].to_numpy()
     half = s[len(s) // 2 :]
     return float(np.abs(np.diff(half)).mean()) if len(half) > 1 else 0.0
 
 
-def _absent(cell: CellRuns | None, label: str) -> Verdict | None:
-    """An ``untested`` verdict when ``cell`` has no loaded seed, else ``None``."""
-    if cell is None or not cell.curves:
-        return Verdict(label, "", "no runs", "untested")
-    return None
+def _loaded(cells: dict[tuple[str, str], CellRuns], scenario: str, method: str) -> CellRuns | None:
+    """The cell of ``scenario`` x ``method`` if at least one of its seeds loaded."""
+    cell = cells.get((scenario, method))
+    return cell if cell is not None and cell.curves else None
 
 
 def _early_success(cells: dict[tuple[str, str], CellRuns], window: int) -> list[Verdict]:
@@ -98,11 +96,9 @@ def _early_success(cells: dict[tuple[str, str], CellRuns], window: int) -> list[
     for scenario, target in _EARLY.items():
         label = f"{scenario}: TaEc-RL passes {target:.0%} success by ~{_EARLY_BY:,} iterations"
         paper = f">= {target:.0%} by ~{_EARLY_BY // 1000}k"
-        cell = cells.get((scenario, "taec"))
-        if (skip := _absent(cell, label)) is not None:
-            out.append(Verdict(label, paper, skip.measured, skip.verdict))
+        if (cell := _loaded(cells, scenario, "taec")) is None:
+            out.append(Verdict(label, paper, "no runs", "untested"))
             continue
-        assert cell is not None
         at = _first_reach(cell, target)
         covered = cell.covered_iterations
         if at is not None and at <= _EARLY_BY:
@@ -122,11 +118,9 @@ def _converged_success(cells: dict[tuple[str, str], CellRuns], window: int) -> l
     out = []
     for scenario, target in _CONVERGED.items():
         label = f"{scenario}: TaEc-RL converges to ~{target:.0%} success"
-        cell = cells.get((scenario, "taec"))
-        if (skip := _absent(cell, label)) is not None:
-            out.append(Verdict(label, f"~{target:.0%}", skip.measured, skip.verdict))
+        if (cell := _loaded(cells, scenario, "taec")) is None:
+            out.append(Verdict(label, f"~{target:.0%}", "no runs", "untested"))
             continue
-        assert cell is not None
         final, covered = _final(cell, window), cell.covered_iterations
         m = f"final {final:.0%} at {covered:,} iterations [{_seeds(cell)}]"
         if covered < CONVERGED_ITERATIONS:
@@ -147,12 +141,10 @@ def _sac_constant(cells: dict[tuple[str, str], CellRuns], window: int) -> list[V
     for scenario, target in _EARLY.items():
         label = f"{scenario}: SAC-constant close at convergence, several times slower, oscillates"
         paper = "close final; several x the iterations"
-        taec, sacc = cells.get((scenario, "taec")), cells.get((scenario, "sac_constant"))
-        skip = _absent(taec, label) or _absent(sacc, label)
-        if skip is not None:
-            out.append(Verdict(label, paper, skip.measured, skip.verdict))
+        taec, sacc = _loaded(cells, scenario, "taec"), _loaded(cells, scenario, "sac_constant")
+        if taec is None or sacc is None:
+            out.append(Verdict(label, paper, "no runs", "untested"))
             continue
-        assert taec is not None and sacc is not None
         covered = min(taec.covered_iterations, sacc.covered_iterations)
         ft, fs = _final(taec, window), _final(sacc, window)
         at_t, at_s = _first_reach(taec, target), _first_reach(sacc, target)
@@ -182,11 +174,9 @@ def _flat_worst(cells: dict[tuple[str, str], CellRuns], window: int) -> list[Ver
     out = []
     for scenario in ("highway", "roundabout"):
         label = f"{scenario}: Flat TaEc-RL is the worst method, near 0% success"
-        flat = cells.get((scenario, "flat_taec"))
-        if (skip := _absent(flat, label)) is not None:
-            out.append(Verdict(label, "~0%, worst", skip.measured, skip.verdict))
+        if (flat := _loaded(cells, scenario, "flat_taec")) is None:
+            out.append(Verdict(label, "~0%, worst", "no runs", "untested"))
             continue
-        assert flat is not None
         others = {m: _final(c, window) for (s, m), c in cells.items() if s == scenario and c.curves}
         final = others.pop("flat_taec")
         worst = all(final <= f + 1e-9 for f in others.values())
@@ -209,8 +199,8 @@ def _raw_below_half(cells: dict[tuple[str, str], CellRuns], window: int) -> list
     out = []
     for scenario in _EARLY:
         label = f"{scenario}: SAC and PPO on raw controls stay below 50% success"
-        found = {m: cells.get((scenario, m)) for m in ("sac", "ppo")}
-        loaded = {m: c for m, c in found.items() if c is not None and c.curves}
+        found = {m: _loaded(cells, scenario, m) for m in ("sac", "ppo")}
+        loaded = {m: c for m, c in found.items() if c is not None}
         if len(loaded) < 2:
             absent = ", ".join(m for m in found if m not in loaded)
             out.append(Verdict(label, "< 50%", f"no runs of {absent}", "untested"))

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from taec.plots import plt, save_figure  # taec.plots selects the Agg backend
-from taec.report.runs import CellRuns, seed_mean_curve
+from taec.report.runs import CellRuns
 
 __all__ = ["plot_fig7", "plot_fig10", "METHOD_LABELS"]
 
@@ -36,7 +36,7 @@ _PANELS = (
 def _band(
     ax: plt.Axes, runs: CellRuns, x: str, y: str, label: str, colour: str, x_scale: float = 1.0
 ) -> None:
-    mean = seed_mean_curve(runs)
+    mean = runs.mean
     if mean.empty:
         return
     xs = mean[x].to_numpy() / x_scale
@@ -96,9 +96,7 @@ def plot_fig10(cells: Sequence[CellRuns], window: int, final: str | Path) -> Non
         i, j = horizons.index(runs.spec.horizon or 0), latents.index(runs.spec.latent or 0)
         _band(axes[i], runs, "iteration", "success_rate", f"z = {runs.spec.latent}", f"C{j}")
         if runs.curves:
-            grid[i, j] = np.mean(
-                [c["success_rate"].iloc[-window:].mean() for c in runs.curves.values()]
-            )
+            grid[i, j] = np.mean(runs.final_per_seed(window))
     for ax, t in zip(axes, horizons, strict=False):
         ax.set_title(f"T = {t}")
         ax.set_xlabel("iterations (gradient steps)")

@@ -10,6 +10,7 @@ the cell's iteration budget is *partial*. Both are kept by name, never skipped s
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -56,6 +57,20 @@ class CellRuns:
     def covered_iterations(self) -> int:
         """The last iteration every loaded seed evaluated (0 when none loaded)."""
         return min((int(c["iteration"].iloc[-1]) for c in self.curves.values()), default=0)
+
+    @cached_property
+    def mean(self) -> pd.DataFrame:
+        """:func:`seed_mean_curve` of this cell, computed once (the curves are loaded)."""
+        return seed_mean_curve(self)
+
+    def final_per_seed(self, window: int, metric: str = "success_rate") -> list[float]:
+        """Each loaded seed's mean of ``metric`` over its last ``window`` evaluations."""
+        return [float(c[metric].iloc[-window:].mean()) for c in self.curves.values()]
+
+    def first_reaching(self, threshold: float) -> pd.Series | None:
+        """The first row of :attr:`mean` whose success rate reaches ``threshold``, or None."""
+        hit = self.mean[self.mean["success_rate"] >= threshold - 1e-9]
+        return hit.iloc[0] if len(hit) else None
 
     def problems(self) -> list[str]:
         """One line per missing or partial seed, naming the run."""

@@ -15,14 +15,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from taec.report.runs import CellRuns, seed_mean_curve
+from taec.report.runs import CellRuns
 
 __all__ = [
     "value_at_budget",
     "budget_table",
     "final_table",
     "threshold_table",
-    "never_reached",
 ]
 
 _METRICS = ("success_rate", "road_completion")
@@ -96,10 +95,9 @@ def final_table(cells: Sequence[CellRuns], window: int) -> pd.DataFrame:
     """
     rows = []
     for runs in cells:
-        tails = [c.iloc[-window:] for c in runs.curves.values()]
-        sm, ss = _mean_std([float(t["success_rate"].mean()) for t in tails])
-        cm, cs = _mean_std([float(t["road_completion"].mean()) for t in tails])
-        mean = seed_mean_curve(runs)
+        sm, ss = _mean_std(runs.final_per_seed(window, "success_rate"))
+        cm, cs = _mean_std(runs.final_per_seed(window, "road_completion"))
+        mean = runs.mean
         rows.append(
             {
                 **_cell_columns(runs),
@@ -128,15 +126,14 @@ def threshold_table(cells: Sequence[CellRuns], thresholds: Sequence[float]) -> p
     """
     rows = []
     for runs in cells:
-        mean = seed_mean_curve(runs)
         for t in thresholds:
-            hit = mean[mean["success_rate"] >= t - 1e-9]
+            hit = runs.first_reaching(t)
             rows.append(
                 {
                     **_cell_columns(runs),
                     "threshold": t,
-                    "iteration": int(hit["iteration"].iloc[0]) if len(hit) else pd.NA,
-                    "wall_time_s": float(hit["wall_time_s"].iloc[0]) if len(hit) else float("nan"),
+                    "iteration": pd.NA if hit is None else int(hit["iteration"]),
+                    "wall_time_s": float("nan") if hit is None else float(hit["wall_time_s"]),
                     "covered_iterations": runs.covered_iterations,
                     "seeds": len(runs.curves),
                 }
@@ -145,8 +142,3 @@ def threshold_table(cells: Sequence[CellRuns], thresholds: Sequence[float]) -> p
     if len(out):
         out["iteration"] = out["iteration"].astype("Int64")
     return out
-
-
-def never_reached(row: pd.Series) -> bool:
-    """Whether a :func:`threshold_table` row's threshold was never reached."""
-    return bool(pd.isna(row["iteration"]))
