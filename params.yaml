@@ -75,7 +75,7 @@ scenarios:
     exit_distance_m: 20.0
     ego_speed_mps: 8.0
   intersection:          # intersection-v2: the left turn
-    duration_s: 20.0
+    duration_s: 30.0
     exit: o1
     exit_distance_m: 25.0
     ego_speed_mps: 8.0

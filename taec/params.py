@@ -103,7 +103,7 @@ class _FloatsAccepted(_Strict):
             return data
         out = dict(data)
         for name, field in cls.model_fields.items():
-            if field.annotation is float and isinstance(out.get(name), int):
+            if field.annotation in (float, float | None) and isinstance(out.get(name), int):
                 if not isinstance(out[name], bool):
                     out[name] = float(out[name])
         return out
@@ -299,6 +299,8 @@ class HighwayParams(_FloatsAccepted):
     """Road speed limit [m/s]; highway-env spawns traffic at 0.7-0.8 of it."""
     ego_speed_mps: float = Field(10.0, ge=0)
     """Ego speed at spawn [m/s]."""
+    traffic_density: float | None = Field(None, ge=0.0, le=1.0)
+    """This scenario's traffic level; null: ``scenarios.traffic_density``."""
 
 
 class ExitRouteParams(_FloatsAccepted):
@@ -312,6 +314,9 @@ class ExitRouteParams(_FloatsAccepted):
     """How far into the exit lane the destination lies [m]."""
     ego_speed_mps: float = Field(8.0, ge=0)
     """Ego speed at spawn [m/s]."""
+    traffic_density: float | None = Field(None, ge=0.0, le=1.0)
+    """This scenario's traffic level; null: ``scenarios.traffic_density`` (the authors'
+    intersection ran at 0.45)."""
 
 
 _SCENARIO_NAMES = ("highway", "roundabout", "intersection")
@@ -323,7 +328,14 @@ class ScenarioParams(_FloatsAccepted):
     names: list[str] = Field(default_factory=lambda: list(_SCENARIO_NAMES), min_length=1)
     """Scenarios the pipeline runs (a DVC matrix)."""
     preview_episodes: int = Field(10, ge=1)
-    """Episodes of the scripted route follower in the ``scenario`` stage."""
+    """Scripted episodes recorded (MCAP, Rerun) by the ``scenario`` stage."""
+    reference_episodes: int = Field(100, ge=1)
+    """Seeds over which the ``scenario`` stage measures the reference drivers."""
+    stock_traffic: bool = False
+    """True: highway-env's own NPC behaviour and spawn rate, without taec.envs.traffic's
+    rules (for comparison only: NPCs then reverse, gridlock and never yield to the ego)."""
+    route_corridor_m: float = Field(4.0, gt=0)
+    """Farther than this from the route ends the episode as ``off_road`` [m] (one lane)."""
 
     traffic_density: float = Field(0.3, ge=0.0, le=1.0)
     """Traffic level; 0.3 gives each scenario highway-env's own default traffic and the
@@ -337,6 +349,11 @@ class ScenarioParams(_FloatsAccepted):
     intersection: ExitRouteParams = Field(
         default_factory=lambda: ExitRouteParams(exit="o1", duration_s=20.0, exit_distance_m=25.0)
     )
+
+    def density(self, name: str) -> float:
+        """The traffic level of scenario ``name``: its own, else the global one."""
+        own = getattr(self, name).traffic_density
+        return self.traffic_density if own is None else float(own)
 
     @field_validator("names")
     @classmethod

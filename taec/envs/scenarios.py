@@ -17,15 +17,22 @@ so also fixes the roundabout's crash with continuous actions (its ``_rewards`` t
 ``action in [0, 2]`` on an array). Routes, success, rewards and the bird's-eye view are
 ours.
 
-Traffic density mapping (``scenarios.traffic_density`` = d; 0.3 reproduces each
-scenario's stock traffic):
+Traffic density mapping (d = ``scenarios.density(name)``: the scenario's own
+``traffic_density``, else ``scenarios.traffic_density``; 0.3 reproduces each scenario's
+stock traffic):
 
 * highway: ``vehicles_density = d / 0.3`` (highway-env's spacing factor) with its
   default 50 vehicles; d = 0 spawns none;
 * roundabout: keeps the first ``round(5 * min(d / 0.3, 1))`` of the 5 stock vehicles
   (more than stock is not supported: there are no more spawn slots);
 * intersection: ``initial_vehicle_count = round(10 * d / 0.3)`` and
-  ``spawn_probability = min(1, 0.6 * d / 0.3)``.
+  ``spawn_probability = min(1, 0.6 * d / 0.3)``, tried once per second of simulated
+  time as stock highway-env does at its 1 Hz policy step (we step at 10 Hz). Measured
+  (``tests/test_traffic.py``): the same new cars per second as stock intersection-v2.
+
+Traffic behaviour on the roundabout and the intersection follows our rules
+(:mod:`taec.envs.traffic`: leader on the planned path, no reversing, right of way that
+includes the ego, no gridlock), unless ``scenarios.stock_traffic`` is true.
 
 One scenario per process: ``IntersectionEnv`` rewrites ``IDMVehicle`` class attributes
 for the whole process (REFERENCE §3), so :func:`make_scenario` refuses a second,
@@ -48,6 +55,12 @@ from taec.envs.bev import BevRenderer, BevSpec, RoadRaster, vehicles_array
 from taec.envs.fast_road import use_fast_road
 from taec.envs.reward import StepSignals, reward_terms
 from taec.envs.route import Route, RouteTracker, build_route
+from taec.envs.traffic import (
+    RULE_VEHICLE_PATH,
+    install_traffic_rules,
+    intersection_priority,
+    roundabout_priority,
+)
 from taec.params import Params
 
 __all__ = [
@@ -152,16 +165,45 @@ def inner_env_class(env_id: str) -> type[AbstractEnv]:
                         for lane in group:
                             lane.speed_limit = limit
 
+        def _make_road(self) -> None:
+            super()._make_road()
+            priority = _PRIORITY.get(self.config.get("taec_rules", ""))
+            if priority is not None:
+                install_traffic_rules(self.road, priority)
+
+        def _reset(self) -> None:
+            self.taec_steps = 0
+            super()._reset()
+
+        def step(self, action: Any) -> Any:
+            every = self.config.get("taec_spawn_every_steps")
+            if not every:
+                return super().step(action)
+            # IntersectionEnv.step with the spawn tried once per `every` steps (1 Hz).
+            result = AbstractEnv.step(self, action)
+            self._clear_vehicles()
+            self.taec_steps += 1
+            if self.taec_steps % every == 0:
+                self._spawn_vehicle(spawn_probability=self.config["spawn_probability"])
+            return result
+
     Inner.__name__ = Inner.__qualname__ = f"Taec{base.__name__}"
     if not hasattr(base, "_create_road"):
         del Inner._create_road
+    if not hasattr(base, "_make_road"):
+        del Inner._make_road
     return Inner
+
+
+_PRIORITY = {"roundabout": roundabout_priority, "intersection": intersection_priority}
+"""Lane priorities of our right-of-way rules, per scenario (taec.envs.traffic)."""
 
 
 def inner_config(name: str, params: Params) -> dict[str, Any]:
     """highway-env config for scenario ``name`` (traffic mapping in the module docstring)."""
     veh, sc = params.vehicle, params.scenarios
-    d = sc.traffic_density / 0.3
+    d = sc.density(name) / 0.3
+    rules = name in _PRIORITY and not sc.stock_traffic
     cfg: dict[str, Any] = {
         "action": {
             "type": "ContinuousAction",
@@ -178,6 +220,8 @@ def inner_config(name: str, params: Params) -> dict[str, Any]:
         "offroad_terminal": False,
         "normalize_reward": False,
     }
+    if rules:
+        cfg.update(taec_rules=name, other_vehicles_type=RULE_VEHICLE_PATH)
     if name == "highway":
         hw = sc.highway
         cfg.update(
@@ -192,6 +236,8 @@ def inner_config(name: str, params: Params) -> dict[str, Any]:
             spawn_probability=min(1.0, 0.6 * d),
             destination=sc.intersection.exit,
         )
+        if not sc.stock_traffic:
+            cfg["taec_spawn_every_steps"] = round(1.0 / veh.dt_s)
     return cfg
 
 
@@ -217,6 +263,10 @@ def make_scenario(name: str, params: Params, fast_road: bool = True) -> Scenario
     if not _PROCESS_SCENARIO:
         _PROCESS_SCENARIO.append(name)
     return ScenarioEnv(name, params, fast_road=fast_road)
+
+
+ROUTE_HALF_WIDTH_M = 2.0
+"""Points this close to the route are on the road, whatever the lanes say [m]."""
 
 
 def _wrap_angle(a: float) -> float:
@@ -256,6 +306,7 @@ class ScenarioEnv(gym.Env):
         self._lanes_key: int | None = None
         self.route: Route | None = None
         self.tracker: RouteTracker | None = None
+        self.rules: Any = None
         self.steps = 0
         self._last_accel = 0.0
 
@@ -310,7 +361,7 @@ class ScenarioEnv(gym.Env):
         speed = getattr(sc, self.name).ego_speed_mps
         ego.speed = float(np.clip(speed, veh.speed_min_mps, veh.speed_max_mps))
         if self.name == "roundabout":
-            keep = round(5 * min(sc.traffic_density / 0.3, 1.0))
+            keep = round(5 * min(sc.density(self.name) / 0.3, 1.0))
             others = [v for v in self.inner.road.vehicles if v is not ego]
             for v in others[keep:]:
                 self.inner.road.vehicles.remove(v)
@@ -324,8 +375,12 @@ class ScenarioEnv(gym.Env):
         self.inner.reset(seed=seed)
         self._apply_scenario_settings()
         self.route = self._build_route()
-        self.tracker = RouteTracker(self.route)
+        self.tracker = RouteTracker(self.route, corridor_m=self._corridor_m)
         self.tracker.reset(self.ego.position)
+        self.rules = getattr(self.inner.road, "taec_rules", None)
+        if self.rules is not None:
+            self.rules.ego = self.ego
+            self.rules.ego_route = self.route.lanes
         self.bev.reset(self._road_raster(self.route))
         self.steps = 0
         self._last_accel = 0.0
@@ -347,16 +402,15 @@ class ScenarioEnv(gym.Env):
         accel = float(ego.action.get("acceleration", 0.0)) if ego.action else 0.0
         jerk = (accel - self._last_accel) / self.dt
         self._last_accel = accel
-        lane = ego.lane
-        s_lane, lat = lane.local_coordinates(ego.position)
+        lateral, lane_width, heading_error = self._offsets()
         terms = reward_terms(
             StepSignals(
                 progress_delta_m=progress - before,
-                lateral_offset_m=float(lat),
-                lane_width_m=float(lane.width_at(s_lane)),
+                lateral_offset_m=lateral,
+                lane_width_m=lane_width,
                 speed_mps=float(ego.speed),
                 speed_max_mps=self.params.vehicle.speed_max_mps,
-                heading_error_rad=_wrap_angle(float(ego.heading - lane.heading_at(s_lane))),
+                heading_error_rad=heading_error,
                 jerk_mps3=jerk,
                 termination=termination,
             ),
@@ -369,6 +423,30 @@ class ScenarioEnv(gym.Env):
         return obs, reward, terminated, truncated, self._info(termination, terms)
 
     # -------------------------------------------------------------- helpers
+    @property
+    def _corridor_m(self) -> float:
+        # The highway's route is the whole road: lane changes stay on it.
+        return math.inf if self.name == "highway" else self.params.scenarios.route_corridor_m
+
+    def _offsets(self) -> tuple[float, float, float]:
+        """(lateral offset [m], lane width [m], heading error [rad]) for the reward.
+
+        On the highway they are taken from the ego's current lane (every lane is on the
+        route); elsewhere from the route itself, so driving off it earns nothing.
+        """
+        assert self.tracker is not None
+        ego = self.ego
+        lane = ego.lane
+        s_lane, lat = lane.local_coordinates(ego.position)
+        width = float(lane.width_at(s_lane))
+        if self.name == "highway":
+            return float(lat), width, _wrap_angle(float(ego.heading - lane.heading_at(s_lane)))
+        return (
+            self.tracker.lateral_m,
+            width,
+            _wrap_angle(float(ego.heading) - self.tracker.heading_rad),
+        )
+
     def footprint(self) -> np.ndarray:
         """The ego's four corners and centre in world coordinates, ``(5, 2)`` [m]."""
         ego = self.ego
@@ -380,6 +458,10 @@ class ScenarioEnv(gym.Env):
 
     def is_off_road(self) -> bool:
         """True when any corner (or the centre) of the ego's footprint is off every lane.
+
+        A point within ``ROUTE_HALF_WIDTH_M`` of the route is on the road too: where
+        highway-env's roundabout entries and exits stop short of the ring, its lanes leave
+        gaps that the route bridges (taec.envs.route) and that a car driving it crosses.
 
         Exact: a point counts as on the road when some lane's ``on_lane`` accepts it. The
         road raster only prunes: a point whose neighbourhood (two cells each way) is all
@@ -408,7 +490,13 @@ class ScenarioEnv(gym.Env):
         if unsure.size == 0:
             return False
         lanes = [self.ego.lane, *self._all_lanes]
-        return any(not any(lane.on_lane(pts[i]) for lane in lanes) for i in unsure)
+        off_lanes = [i for i in unsure if not any(lane.on_lane(pts[i]) for lane in lanes)]
+        if not off_lanes or self.route is None or self.tracker is None:
+            return bool(off_lanes)
+        # The route is road too: it bridges the gaps highway-env leaves between lanes.
+        p = self.tracker.progress_m
+        d = self.route.distance(pts[off_lanes], p - 10.0, p + 10.0)
+        return bool(np.any(d > ROUTE_HALF_WIDTH_M))
 
     @property
     def _all_lanes(self) -> list[Any]:
@@ -423,7 +511,7 @@ class ScenarioEnv(gym.Env):
         assert self.tracker is not None and self.route is not None
         if self.ego.crashed:
             return "crash"
-        if self.is_off_road():
+        if self.is_off_road() or not self.tracker.in_corridor:
             return "off_road"
         if self.tracker.progress_m >= self.route.length - self.params.scenarios.goal_tolerance_m:
             return "success"

@@ -3,12 +3,21 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from taec.envs.scenarios import ScenarioEnv
+from taec.envs.traffic import TrafficRules
 
-__all__ = ["pure_pursuit_action", "brake_action", "hard_steer_action"]
+__all__ = [
+    "pure_pursuit_action",
+    "brake_action",
+    "hard_steer_action",
+    "CarefulDriver",
+    "DriverIdm",
+]
 
 
 def _vehicle_ahead(env: ScenarioEnv, ahead_m: float, half_width_m: float) -> bool:
@@ -73,3 +82,71 @@ def brake_action() -> np.ndarray:
 def hard_steer_action() -> np.ndarray:
     """Gentle acceleration with full steering lock: ``(2,)`` float32."""
     return np.array([0.3, 1.0], dtype=np.float32)
+
+
+@dataclass(frozen=True)
+class DriverIdm:
+    """IDM parameters of the careful driver (highway-env's names, SI units)."""
+
+    COMFORT_ACC_MAX: float = 3.0
+    COMFORT_ACC_MIN: float = -4.0
+    DISTANCE_WANTED: float = 9.0
+    TIME_WANTED: float = 1.5
+    DELTA: float = 4.0
+
+
+class CarefulDriver:
+    """A privileged reference driver: the reachable ceiling of a scenario.
+
+    It follows the route by pure pursuit and sets its speed with IDM under the same
+    rules as the traffic (:class:`taec.envs.traffic.TrafficRules`): it brakes for
+    anything on its route ahead, knows every other car's planned route, waits at the
+    line until every car with priority is at least ``gap_s`` behind its own arrival at
+    each conflict zone (cars that are not committed yet give way to it once it is),
+    gives way to cars committed to a crossing, and does not enter a crossing it cannot
+    leave. On the highway (no rules installed) it uses the same leader search.
+
+    ``driver(env)`` returns the normalised ContinuousAction ``(2,)`` float32.
+    """
+
+    def __init__(self, cruise_mps: float, gap_s: float = 2.0, idm: DriverIdm | None = None):
+        self.cruise_mps = cruise_mps
+        self.gap_s = gap_s
+        self.idm = idm or DriverIdm()
+        self._own: dict[int, TrafficRules] = {}
+
+    def _rules(self, env: ScenarioEnv) -> TrafficRules:
+        if env.rules is not None:
+            return env.rules
+        road = env.inner.road
+        rules = self._own.get(id(road))
+        if rules is None or rules.road is not road:
+            rules = TrafficRules(road, lambda idx, lane: 0)
+            self._own = {id(road): rules}
+        assert env.route is not None
+        rules.ego, rules.ego_route = env.ego, env.route.lanes
+        return rules
+
+    def __call__(self, env: ScenarioEnv) -> np.ndarray:
+        """The action for the current state of ``env``: ``(2,)`` float32 in [-1, 1]."""
+        veh = env.params.vehicle
+        rules = self._rules(env)
+        rules.begin_act()
+        acc = rules.acceleration(
+            env.ego, idm=self.idm, v0=self.cruise_mps, gap_s=self.gap_s, until_entry=True
+        )
+        # never ask for more than the bicycle allows, nor a reversal
+        acc = float(np.clip(acc, -veh.accel_max_mps2, veh.accel_max_mps2))
+        acc = max(acc, -float(env.ego.speed) / veh.dt_s)
+        look = 3.0 + 0.25 * float(env.ego.speed)  # short: it tracks curves closely
+        steer = pure_pursuit_action(env, self.cruise_mps, lookahead_m=look, yield_ahead_m=0.0)[1]
+        return np.array([acc / veh.accel_max_mps2, steer], dtype=np.float32)
+
+
+def careful_driver(name: str) -> Any:
+    """The :class:`CarefulDriver` tuned for scenario ``name``."""
+    return CarefulDriver(CAREFUL_CRUISE_MPS[name])
+
+
+CAREFUL_CRUISE_MPS = {"highway": 12.0, "roundabout": 8.0, "intersection": 8.0}
+"""The careful driver's desired speed per scenario [m/s]."""
