@@ -60,8 +60,11 @@ vae:
 # Driving scenarios on highway-env (simulation = policy = 10 Hz, ContinuousAction).
 scenarios:
   names: [highway, roundabout, intersection]
-  preview_episodes: 10   # scripted route-follower episodes in the `scenario` stage
-  traffic_density: 0.3   # 0.3 = highway-env's own default traffic in every scenario
+  preview_episodes: 10   # scripted episodes the `scenario` stage records
+  reference_episodes: 100  # seeds over which it measures the careful driver and the follower
+  traffic_density: 0.3   # 0.3 = highway-env's own default traffic (cars/s too); per scenario below
+  stock_traffic: false   # true: highway-env's own NPCs (reversing, no yielding), for comparison
+  route_corridor_m: 4.0  # farther from the route (one lane width) ends the episode off_road
   goal_tolerance_m: 1.0  # success: progress >= route length - tolerance
   highway:               # highway-v0
     duration_s: 30.0
@@ -69,16 +72,19 @@ scenarios:
     lanes: 4
     speed_limit_mps: 18.0  # traffic spawns at 0.7-0.8 of it
     ego_speed_mps: 10.0
+    traffic_density: null  # null: scenarios.traffic_density
   roundabout:            # roundabout-v1: enter south, leave by the north exit
     duration_s: 20.0
     exit: nxs
     exit_distance_m: 20.0
     ego_speed_mps: 8.0
+    traffic_density: null
   intersection:          # intersection-v2: the left turn
-    duration_s: 30.0
+    duration_s: 30.0     # 20 s timed the careful driver out waiting for gaps
     exit: o1
     exit_distance_m: 25.0
     ego_speed_mps: 8.0
+    traffic_density: null  # the authors' runs used 0.45 here (REFERENCE §2b)
 
 # Per-step reward: c1 driving + c2 speed + c3 termination + c4 jerk (authors' dense reward).
 reward:

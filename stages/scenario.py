@@ -1,8 +1,10 @@
 """DVC stage ``scenario@NAME``: a scenario's reference figures -> ``data/scenarios/NAME/``.
 
 Writes ``bev_channels.png`` (the five observation channels of one step),
-``summary.json`` (route length, time limit, traffic settings, and how a scripted
-pure-pursuit route follower fares: success rate, completion, return, terminations) and,
+``summary.json`` (route length, time limit, traffic settings, and how the reference
+drivers fare over ``scenarios.reference_episodes`` seeds: the privileged careful driver,
+the reachable ceiling, and the simple pure-pursuit follower; success rate, completion,
+return, terminations, failed seeds) and,
 unless ``recording.enabled`` is false, ``recordings/``: the same scripted episodes
 driven again and recorded (MCAP and Rerun, with ``index.parquet``), so that the timing
 in ``summary.json`` stays the simulator's own.
@@ -50,16 +52,21 @@ def main(argv: list[str] | None = None) -> int:
     env = make_scenario(args.name, params)
     with staged_dir(out) as tmp:
         summary = scripted_driver_stats(
-            env, params.scenarios.preview_episodes, tmp / "bev_channels.png"
+            env,
+            params.scenarios.preview_episodes,
+            tmp / "bev_channels.png",
+            reference_episodes=params.scenarios.reference_episodes,
         )
         write_json(summary, tmp / "summary.json")
         if params.recording.enabled:
             record_previews(env, params, tmp / "recordings")
     env.close()
-    d = summary["scripted_driver"]
+    ref = summary["reference_drivers"]
     print(
-        f"scenario {args.name}: scripted driver success {d['success_rate']:.0%}, completion "
-        f"{d['road_completion']:.2f}, {summary['env_steps_per_s']:.0f} env steps/s -> {out}"
+        f"scenario {args.name}: careful driver success {ref['careful']['success_rate']:.0%}, "
+        f"follower {ref['follower']['success_rate']:.0%} "
+        f"({params.scenarios.reference_episodes} seeds), "
+        f"{summary['env_steps_per_s']:.0f} env steps/s -> {out}"
     )
     return 0
 

@@ -54,7 +54,7 @@ TINY: dict[str, Any] = {
         "batch_size": 256,
         "device": "cpu",
     },
-    "scenarios": {"names": ["roundabout"], "preview_episodes": 1},
+    "scenarios": {"names": ["roundabout"], "preview_episodes": 1, "reference_episodes": 2},
     "reward": {"success": 10.0},
     "bev": {"size_px": 64, "m_per_px": 0.8},
     "methods": {

@@ -97,6 +97,8 @@ def test_scenario_stage_outputs(repo: Path) -> None:
         s = json.loads((out / "summary.json").read_text())
         assert s["scenario"] == name and s["scripted_driver"]["episodes"] == 1
         assert 0.0 <= s["scripted_driver"]["road_completion"] <= 1.0
+        careful = s["reference_drivers"]["careful"]
+        assert careful["episodes"] == 2 and 0.0 <= careful["success_rate"] <= 1.0
         previews = pd.read_parquet(out / "recordings/index.parquet")
         assert list(previews["episode_id"]) == ["preview-seed0"]
         assert cli.main(["verify", str(out)]) == 0

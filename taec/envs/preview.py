@@ -12,10 +12,16 @@ import numpy as np
 from tqdm import tqdm
 
 from taec.envs.scenarios import ScenarioEnv, inner_config
-from taec.envs.scripted import pure_pursuit_action
+from taec.envs.scripted import careful_driver, pure_pursuit_action
 from taec.plots import plt, save_figure
 
-__all__ = ["plot_bev_channels", "scripted_episode", "scripted_driver_stats", "TARGET_SPEED_MPS"]
+__all__ = [
+    "plot_bev_channels",
+    "scripted_episode",
+    "scripted_driver_stats",
+    "driver_outcomes",
+    "TARGET_SPEED_MPS",
+]
 
 CHANNELS = ("road (100) + route (255)", "ego history", "vehicles t", "vehicles t-1", "vehicles t-2")
 
@@ -62,14 +68,55 @@ def scripted_episode(
             return info, ret, steps
 
 
+def driver_outcomes(
+    env: ScenarioEnv, driver: Callable[[ScenarioEnv], np.ndarray], episodes: int, label: str
+) -> dict[str, Any]:
+    """Drive seeds 0..episodes-1 with ``driver(env) -> action``.
+
+    Returns success rate, mean completion, mean return, termination counts, the seeds
+    that did not succeed (with their termination) and env steps per second.
+    """
+    results, failed = [], {}
+    n_steps, t0 = 0, time.perf_counter()
+    for seed in tqdm(range(episodes), desc=f"{label} {env.name}", unit="episode"):
+        env.reset(seed=seed)
+        ret = 0.0
+        while True:
+            _, r, term, trunc, info = env.step(driver(env))
+            ret += float(r)
+            n_steps += 1
+            if term or trunc:
+                break
+        results.append((info["termination"], info["road_completion"], ret))
+        if info["termination"] != "success":
+            failed[str(seed)] = info["termination"]
+    elapsed = time.perf_counter() - t0
+    return {
+        "episodes": episodes,
+        "success_rate": float(np.mean([r[0] == "success" for r in results])),
+        "road_completion": float(np.mean([r[1] for r in results])),
+        "mean_return": float(np.mean([r[2] for r in results])),
+        "terminations": dict(Counter(r[0] for r in results)),
+        "failed_seeds": failed,
+        "env_steps_per_s": n_steps / elapsed,
+    }
+
+
 def scripted_driver_stats(
-    env: ScenarioEnv, episodes: int, png: str | Path, preview_step: int = 30
+    env: ScenarioEnv,
+    episodes: int,
+    png: str | Path,
+    preview_step: int = 30,
+    reference_episodes: int | None = None,
 ) -> dict[str, Any]:
     """Run the pure-pursuit route follower for ``episodes`` seeds (0..n-1).
 
     Saves the BEV of episode 0 at ``preview_step`` to ``png`` and returns the route,
     duration, traffic settings and the driver's outcomes: success rate, mean
-    completion, mean return, termination counts and env steps per second.
+    completion, mean return, termination counts and env steps per second. With
+    ``reference_episodes``, also both reference drivers' outcomes over that many seeds
+    (``reference_drivers``: the careful driver, the reachable ceiling, and the simple
+    follower).
     """
     speed = TARGET_SPEED_MPS[env.name]
     results = []
@@ -90,7 +137,17 @@ def scripted_driver_stats(
         results.append((info["termination"], info["road_completion"], ret, info["route_length_m"]))
     elapsed = time.perf_counter() - t0
     cfg = inner_config(env.name, env.params)
+    reference: dict[str, Any] = {}
+    if reference_episodes:
+        reference["careful"] = driver_outcomes(
+            env, careful_driver(env.name), reference_episodes, "careful"
+        )
+        reference["follower"] = driver_outcomes(
+            env, lambda e: pure_pursuit_action(e, speed), reference_episodes, "follower"
+        )
     return {
+        "reference_drivers": reference,
+        "stock_traffic": env.params.scenarios.stock_traffic,
         "scenario": env.name,
         "route_length_m": [round(r[3], 2) for r in results],
         "max_steps": env.max_steps,
@@ -106,7 +163,7 @@ def scripted_driver_stats(
                 "lanes_count",
             )
         },
-        "traffic_density": env.params.scenarios.traffic_density,
+        "traffic_density": env.params.scenarios.density(env.name),
         "scripted_driver": {
             "target_speed_mps": speed,
             "episodes": episodes,

@@ -220,8 +220,11 @@ def inner_config(name: str, params: Params) -> dict[str, Any]:
         "offroad_terminal": False,
         "normalize_reward": False,
     }
+    if not sc.stock_traffic:
+        # our NPC class never reverses; on the highway it is otherwise stock IDM/MOBIL
+        cfg["other_vehicles_type"] = RULE_VEHICLE_PATH
     if rules:
-        cfg.update(taec_rules=name, other_vehicles_type=RULE_VEHICLE_PATH)
+        cfg["taec_rules"] = name
     if name == "highway":
         hw = sc.highway
         cfg.update(

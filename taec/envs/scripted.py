@@ -37,13 +37,14 @@ def _vehicle_ahead(env: ScenarioEnv, ahead_m: float, half_width_m: float) -> boo
 def pure_pursuit_action(
     env: ScenarioEnv,
     target_speed_mps: float = 7.0,
-    lookahead_m: float = 8.0,
+    lookahead_m: float | None = None,
     speed_gain: float = 1.0,
     yield_ahead_m: float = 12.0,
 ) -> np.ndarray:
     """A normalised ContinuousAction that follows the route (pure pursuit + P speed).
 
-    Pure pursuit aims at the route point ``lookahead_m`` ahead of the current progress;
+    Pure pursuit aims at the route point ``lookahead_m`` ahead of the current progress
+    (default 3 m + 0.25 s x speed: short enough to hold the roundabout's tight blends);
     the curvature 2 sin(alpha) / l_d is turned into steering through the CG bicycle
     (kappa = sin(beta) / l_r, tan(delta) = L / l_r tan(beta)). It brakes while another
     vehicle is less than ``yield_ahead_m`` ahead within 3 m of its heading line.
@@ -55,6 +56,8 @@ def pure_pursuit_action(
     veh = env.params.vehicle
     ego = env.ego
     r = env.route
+    if lookahead_m is None:
+        lookahead_m = 3.0 + 0.25 * float(ego.speed)
     s_goal = min(env.tracker.progress_m + lookahead_m, r.length)
     goal = np.array(
         [np.interp(s_goal, r.s, r.points[:, 0]), np.interp(s_goal, r.s, r.points[:, 1])]
@@ -138,8 +141,7 @@ class CarefulDriver:
         # never ask for more than the bicycle allows, nor a reversal
         acc = float(np.clip(acc, -veh.accel_max_mps2, veh.accel_max_mps2))
         acc = max(acc, -float(env.ego.speed) / veh.dt_s)
-        look = 3.0 + 0.25 * float(env.ego.speed)  # short: it tracks curves closely
-        steer = pure_pursuit_action(env, self.cruise_mps, lookahead_m=look, yield_ahead_m=0.0)[1]
+        steer = pure_pursuit_action(env, self.cruise_mps, yield_ahead_m=0.0)[1]
         return np.array([acc / veh.accel_max_mps2, steer], dtype=np.float32)
 
 

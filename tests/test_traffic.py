@@ -1,0 +1,70 @@
+"""Fair traffic (taec.envs.traffic) and the route corridor, measured in fresh processes.
+
+Each scenario runs in its own process (tests/traffic_checks.py): highway-env's
+intersection changes IDMVehicle class attributes process-wide.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from typing import Any
+
+import pytest
+
+from taec.envs.route import MAX_JUMP_M
+from tests.conftest import REPO
+
+
+def _checks(name: str, what: str) -> dict[str, Any]:
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    r = subprocess.run(
+        [sys.executable, "-m", "tests.traffic_checks", name, what],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert r.returncode == 0, r.stderr[-4000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("name", ["highway", "roundabout", "intersection"])
+def test_no_npc_drives_backwards_with_the_ego_stopped(name: str) -> None:
+    # 50 episodes per scenario, the ego braking to a standstill in the traffic.
+    assert _checks(name, "reverse")["min_npc_speed"] >= 0.0
+
+
+def test_intersection_spawns_stock_cars_per_second() -> None:
+    ours = _checks("intersection", "rate")["ours_cars_per_s"]
+    stock = _checks("intersection", "stock_rate")["stock_cars_per_s"]
+    assert stock > 0.2
+    assert abs(ours / stock - 1.0) <= 0.15, (ours, stock)
+
+
+def test_zero_control_at_the_intersection_leaves_the_route() -> None:
+    out = _checks("intersection", "zero")["zero_control"]
+    ends = [t for t, _ in out]
+    assert ends.count("off_road") >= 4, out
+    # straight on earns the approach and a few metres of the turn, never the exit
+    assert all(c < 0.62 for _, c in out), out
+
+
+@pytest.mark.parametrize("name", ["roundabout", "intersection"])
+def test_rules_give_the_same_episode_on_the_fast_road(name: str) -> None:
+    assert _checks(name, "fast")["fast_road_identical"]
+
+
+def test_roundabout_route_is_smooth_and_on_the_outer_ring() -> None:
+    out = _checks("roundabout", "route")
+    assert out["max_jump_m"] <= MAX_JUMP_M
+    ring = [lane for lane in out["lanes"] if lane[0] in ("se", "ex", "ee")]
+    assert ring and all(lane[2] == "1" for lane in ring), out["lanes"]
+
+
+def test_careful_driver_finishes_the_roundabout() -> None:
+    out = _checks("roundabout", "careful")["careful"]
+    assert out.count("success") >= 9, out
