@@ -7,6 +7,7 @@ stage of dvc.yaml, in minutes.
 from __future__ import annotations
 
 import copy
+import json
 import os
 import subprocess
 import sys
@@ -114,3 +115,22 @@ def run_stage(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=600
     )
+
+
+def json_from_module(module: str, *args: str, timeout: int = 900) -> dict[str, Any]:
+    """Run ``python -m module *args`` in a fresh process; return the JSON on its last line.
+
+    Scenario checks run this way: highway-env's intersection changes IDMVehicle class
+    attributes process-wide, so each scenario needs its own process.
+    """
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    r = subprocess.run(
+        [sys.executable, "-m", module, *args],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    assert r.returncode == 0, r.stderr[-4000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])

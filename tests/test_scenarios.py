@@ -5,29 +5,14 @@ Each scenario runs in its own process (see tests/scenario_checks.py).
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
-
 import pytest
 
-from tests.conftest import REPO
+from tests.conftest import json_from_module
 
 
 @pytest.fixture(scope="module", params=["highway", "roundabout", "intersection"])
 def checks(request: pytest.FixtureRequest) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    r = subprocess.run(
-        [sys.executable, "-m", "tests.scenario_checks", request.param],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert r.returncode == 0, r.stderr[-4000:]
-    return json.loads(r.stdout.strip().splitlines()[-1])
+    return json_from_module("tests.scenario_checks", request.param)
 
 
 def test_route_follower_succeeds_sometimes_in_light_traffic(checks: dict) -> None:

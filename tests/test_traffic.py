@@ -6,30 +6,16 @@ intersection changes IDMVehicle class attributes process-wide.
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
 from typing import Any
 
 import pytest
 
 from taec.envs.route import MAX_JUMP_M
-from tests.conftest import REPO
+from tests.conftest import json_from_module
 
 
 def _checks(name: str, what: str) -> dict[str, Any]:
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    r = subprocess.run(
-        [sys.executable, "-m", "tests.traffic_checks", name, what],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert r.returncode == 0, r.stderr[-4000:]
-    return json.loads(r.stdout.strip().splitlines()[-1])
+    return json_from_module("tests.traffic_checks", name, what)
 
 
 @pytest.mark.parametrize("name", ["highway", "roundabout", "intersection"])

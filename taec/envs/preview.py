@@ -18,6 +18,7 @@ from taec.plots import plt, save_figure
 __all__ = [
     "plot_bev_channels",
     "scripted_episode",
+    "drive_episode",
     "scripted_driver_stats",
     "driver_outcomes",
     "TARGET_SPEED_MPS",
@@ -44,14 +45,14 @@ def plot_bev_channels(bev: np.ndarray, title: str, final: str | Path) -> None:
     save_figure(fig, final)
 
 
-def scripted_episode(
+def drive_episode(
     step_env: Any,
     env: ScenarioEnv,
     seed: int,
-    speed_mps: float,
+    driver: Callable[[ScenarioEnv], np.ndarray],
     on_step: Callable[[dict[str, np.ndarray], dict[str, Any]], None] | None = None,
 ) -> tuple[dict[str, Any], float, int]:
-    """Drive one episode of ``env`` with the pure-pursuit route follower.
+    """Drive one episode of ``env`` with ``driver(env) -> action``.
 
     ``step_env`` is what is reset and stepped: ``env`` itself or a wrapper of it (a
     recorder). Returns the final ``info``, the return and the number of steps.
@@ -59,13 +60,24 @@ def scripted_episode(
     obs, info = step_env.reset(seed=seed)
     ret, steps = 0.0, 0
     while True:
-        obs, r, term, trunc, info = step_env.step(pure_pursuit_action(env, speed_mps))
+        obs, r, term, trunc, info = step_env.step(driver(env))
         ret += float(r)
         steps += 1
         if on_step is not None:
             on_step(obs, info)
         if term or trunc:
             return info, ret, steps
+
+
+def scripted_episode(
+    step_env: Any,
+    env: ScenarioEnv,
+    seed: int,
+    speed_mps: float,
+    on_step: Callable[[dict[str, np.ndarray], dict[str, Any]], None] | None = None,
+) -> tuple[dict[str, Any], float, int]:
+    """:func:`drive_episode` with the pure-pursuit route follower at ``speed_mps``."""
+    return drive_episode(step_env, env, seed, lambda e: pure_pursuit_action(e, speed_mps), on_step)
 
 
 def driver_outcomes(
@@ -79,14 +91,8 @@ def driver_outcomes(
     results, failed = [], {}
     n_steps, t0 = 0, time.perf_counter()
     for seed in tqdm(range(episodes), desc=f"{label} {env.name}", unit="episode"):
-        env.reset(seed=seed)
-        ret = 0.0
-        while True:
-            _, r, term, trunc, info = env.step(driver(env))
-            ret += float(r)
-            n_steps += 1
-            if term or trunc:
-                break
+        info, ret, steps = drive_episode(env, env, seed, driver)
+        n_steps += steps
         results.append((info["termination"], info["road_completion"], ret))
         if info["termination"] != "success":
             failed[str(seed)] = info["termination"]

@@ -116,16 +116,16 @@ class CarefulDriver:
         self.cruise_mps = cruise_mps
         self.gap_s = gap_s
         self.idm = idm or DriverIdm()
-        self._own: dict[int, TrafficRules] = {}
+        self._own: TrafficRules | None = None
 
     def _rules(self, env: ScenarioEnv) -> TrafficRules:
+        """The env's traffic rules, or (highway: none installed) our own on its road."""
         if env.rules is not None:
             return env.rules
         road = env.inner.road
-        rules = self._own.get(id(road))
-        if rules is None or rules.road is not road:
-            rules = TrafficRules(road, lambda idx, lane: 0)
-            self._own = {id(road): rules}
+        if self._own is None or self._own.road is not road:
+            self._own = TrafficRules(road, lambda idx, lane: 0)
+        rules = self._own
         assert env.route is not None
         rules.ego, rules.ego_route = env.ego, env.route.lanes
         return rules

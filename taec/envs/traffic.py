@@ -295,7 +295,7 @@ class TrafficRules:
     # ------------------------------------------------------------- snapshot
     def begin_act(self) -> None:
         """Take the snapshot the decisions of this ``Road.act`` use; returns None."""
-        vs = [v for v in self.road.vehicles]
+        vs = list(self.road.vehicles)
         objs = [o for o in self.road.objects if not isinstance(o, Landmark)]
         allv = vs + objs
         n = len(allv)
@@ -323,10 +323,11 @@ class TrafficRules:
         return snap.local[idx]
 
     # ----------------------------------------------------------------- paths
-    def _path(self, v: Any) -> list[tuple[LaneIndex, float]]:
-        """``[(lane index, path distance of the lane's start)]`` ahead of ``v``'s centre [m]."""
+    def _path(self, v: Any, start: LaneIndex | None = None) -> list[tuple[LaneIndex, float]]:
+        """``[(lane index, path distance of the lane's start)]`` ahead of ``v``'s centre [m],
+        from lane ``start`` (default: the lane it is on)."""
         net = self.road.network
-        idx = getattr(v, "lane_index", None)
+        idx = start or getattr(v, "lane_index", None)
         if not idx:
             return []
         lane = net.get_lane(idx)
@@ -355,20 +356,16 @@ class TrafficRules:
             nexts = net.graph.get(_to)
             if not nexts:
                 break
+            end = self.lanes[cur].position(self.lanes[cur].length, 0.0)
             if route and route[0][0] == _to:
                 next_to, next_id = route[0][1], route[0][2]
                 route = route[1:]
             elif v is self.ego or not route:
                 # No plan: the road whose lane continues this one most closely.
-                end = net.get_lane(cur).position(net.get_lane(cur).length, 0.0)
-                next_to = min(
-                    nexts,
-                    key=lambda t: min(ln.distance(end) for ln in nexts[t]),
-                )
+                next_to = min(nexts, key=lambda t: min(ln.distance(end) for ln in nexts[t]))
                 next_id = None
             else:
                 break
-            end = net.get_lane(cur).position(net.get_lane(cur).length, 0.0)
             next_id, _ = net.next_lane_given_next_road(_from, _to, _id, next_to, next_id, end)
             nxt = (_to, next_to, next_id)
             if any(nxt == p for p, _ in path):
@@ -433,7 +430,8 @@ class TrafficRules:
         decel_mps2: float,
         cruise_mps: float,
         gap_s: float | None = None,
-        until_entry: bool = False,
+        until_entry: bool = True,
+        lead: tuple[int, float] | None = None,
     ) -> float | None:
         """Where vehicle ``row`` must stop, as a path distance [m], or None to go on.
 
@@ -441,7 +439,8 @@ class TrafficRules:
         next crossing on its path. A car with priority must arrive later than this
         one would have cleared the zone, plus ``gap_s``; with ``until_entry``, later
         than this one would have reached the zone (a driver who knows the others obey
-        these rules and give way once it is committed).
+        these rules and give way once it is committed). ``lead`` is the car's leader on
+        its path (:meth:`leader`), used by the no-gridlock rule.
         """
         snap = self._snap
         assert snap is not None
@@ -462,7 +461,6 @@ class TrafficRules:
         if entry <= v * v / (2.0 * decel_mps2) + 1.0:
             return None  # committed
         stop = entry
-        my_prio = None
         for first, last, c in crossing:
             my_lane = self._lane_at(path, first)
             my_prio = self.priority(my_lane, self.lanes[my_lane])
@@ -489,7 +487,6 @@ class TrafficRules:
                     if eta_k < my_clear + (self.gap_s if gap_s is None else gap_s):
                         return stop
         # no gridlock: do not enter while the car ahead stands in or just past the crossing
-        lead = self.leader(row, path)
         if lead is not None:
             k, d = lead
             exit_ = max(z[1] for z in crossing) + float(snap.length[k]) + 2.0
@@ -534,10 +531,10 @@ class TrafficRules:
         paths = [snap.paths.get(row, [])]
         tgt = getattr(vehicle, "target_lane_index", None)
         if tgt and tgt != vehicle.lane_index and tgt[:2] == vehicle.lane_index[:2]:
-            paths.append(self._path_from(vehicle, tgt))
+            paths.append(self._path(vehicle, tgt))
         acc = idm_acceleration(idm, v, v0, None, 0.0)
-        for path in paths:
-            lead = self.leader(row, path)
+        leads = [self.leader(row, path) for path in paths]
+        for lead in leads:
             if lead is not None:
                 k, d = lead
                 other = snap.vehicles[k]
@@ -547,18 +544,12 @@ class TrafficRules:
                     else 0.0
                 )
                 acc = min(acc, idm_acceleration(idm, v, v0, d, v_proj))
-        stop = self.crossing_stop(row, COMMIT_DECEL_MPS2, max(v0, 1.0), gap_s, until_entry)
+        stop = self.crossing_stop(
+            row, COMMIT_DECEL_MPS2, max(v0, 1.0), gap_s, until_entry, leads[0]
+        )
         if stop is not None:
             acc = min(acc, idm_acceleration(idm, v, v0, stop, 0.0))
         return acc
-
-    def _path_from(self, vehicle: Any, idx: LaneIndex) -> list[tuple[LaneIndex, float]]:
-        saved = vehicle.lane_index
-        vehicle.lane_index = idx
-        try:
-            return self._path(vehicle)
-        finally:
-            vehicle.lane_index = saved
 
 
 def _travel_time(d: float, v: float, a: float, v_max: float) -> float:
