@@ -227,6 +227,7 @@ stages:
       - data/ablation
       - data/library
       - data/vae
+      - data/scenarios
     params:
       - scenarios.names
       - methods.names

@@ -74,15 +74,17 @@ scenarios:
     ego_speed_mps: 10.0
     traffic_density: null  # null: scenarios.traffic_density
   roundabout:            # roundabout-v1: enter south, leave by the north exit
-    duration_s: 20.0
+    duration_s: 25.0     # 20 s timed the careful driver out behind ring traffic at 7.7-8.5 m/s
     exit: nxs
     exit_distance_m: 20.0
+    approach_m: null     # null: highway-env's start
     ego_speed_mps: 8.0
     traffic_density: null
   intersection:          # intersection-v2: the left turn
     duration_s: 30.0     # 20 s timed the careful driver out waiting for gaps
     exit: o1
-    exit_distance_m: 25.0
+    exit_distance_m: 60.0
+    approach_m: 20.0     # stock starts 25-45 m out: driving straight on earned 0.51-0.59
     ego_speed_mps: 8.0
     traffic_density: null  # the authors' runs used 0.45 here (REFERENCE §2b)
 

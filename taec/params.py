@@ -312,6 +312,9 @@ class ExitRouteParams(_FloatsAccepted):
     """Destination node of the highway-env road network."""
     exit_distance_m: float = Field(20.0, gt=0)
     """How far into the exit lane the destination lies [m]."""
+    approach_m: float | None = Field(None, gt=0)
+    """The ego starts this far before the end of its entry lane [m]; null: where
+    highway-env puts it."""
     ego_speed_mps: float = Field(8.0, ge=0)
     """Ego speed at spawn [m/s]."""
     traffic_density: float | None = Field(None, ge=0.0, le=1.0)
@@ -344,10 +347,10 @@ class ScenarioParams(_FloatsAccepted):
     """Success when progress >= route length - tolerance [m]."""
     highway: HighwayParams = Field(default_factory=HighwayParams)
     roundabout: ExitRouteParams = Field(
-        default_factory=lambda: ExitRouteParams(exit="nxs", duration_s=20.0)
+        default_factory=lambda: ExitRouteParams(exit="nxs", duration_s=25.0)
     )
     intersection: ExitRouteParams = Field(
-        default_factory=lambda: ExitRouteParams(exit="o1", duration_s=20.0, exit_distance_m=25.0)
+        default_factory=lambda: ExitRouteParams(exit="o1", duration_s=30.0, exit_distance_m=25.0)
     )
 
     def density(self, name: str) -> float:

@@ -140,6 +140,6 @@ def test_main_prints_the_table(capsys: pytest.CaptureFixture[str]) -> None:
     argv = [str(REPO / "params.yaml"), "--route", "roundabout=90", "--cruise", "12"]
     assert main(argv) == 0
     out = capsys.readouterr().out
-    assert "roundabout (90 m, 20 s)" in out
+    assert "roundabout (90 m, 25 s)" in out
     for o in OUTCOMES:
         assert o.name in out

@@ -35,8 +35,8 @@ def test_zero_control_at_the_intersection_leaves_the_route() -> None:
     out = _checks("intersection", "zero")["zero_control"]
     ends = [t for t, _ in out]
     assert ends.count("off_road") >= 4, out
-    # straight on earns the approach and a few metres of the turn, never the exit
-    assert all(c < 0.62 for _, c in out), out
+    # straight on earns the 20 m approach and a few metres of the turn: under 30 %
+    assert all(c <= 0.3 for _, c in out), out
 
 
 @pytest.mark.parametrize("name", ["roundabout", "intersection"])
@@ -51,6 +51,8 @@ def test_roundabout_route_is_smooth_and_on_the_outer_ring() -> None:
     assert ring and all(lane[2] == "1" for lane in ring), out["lanes"]
 
 
-def test_careful_driver_finishes_the_roundabout() -> None:
-    out = _checks("roundabout", "careful")["careful"]
+@pytest.mark.parametrize("name", ["roundabout", "intersection"])
+def test_careful_driver_finishes(name: str) -> None:
+    # 100 of 100 seeds on the roundabout and 98 at the intersection (docs/measured)
+    out = _checks(name, "careful")["careful"]
     assert out.count("success") >= 9, out

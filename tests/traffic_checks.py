@@ -90,11 +90,13 @@ def fast_road_identical(name: str, seed: int = 0) -> bool:
     """Our rules on the fast road give the same episode as on the stock road, bit for bit."""
     params = _params()
     fast, slow = make_scenario(name, params), make_scenario(name, params, fast_road=False)
-    driver = careful_driver(name)
+    drive_fast, drive_slow = careful_driver(name), careful_driver(name)
     fast.reset(seed=seed)
     slow.reset(seed=seed)
     for _ in range(400):
-        action = driver(fast)
+        action = drive_fast(fast)
+        if not np.array_equal(action, drive_slow(slow)):
+            return False
         a, b = fast.step(action), slow.step(action)
         for va, vb in zip(fast.inner.road.vehicles, slow.inner.road.vehicles, strict=True):
             if not (np.array_equal(va.position, vb.position) and va.speed == vb.speed):

@@ -361,13 +361,28 @@ class ScenarioEnv(gym.Env):
         sc = self.params.scenarios
         veh = self.params.vehicle
         ego = self.ego
-        speed = getattr(sc, self.name).ego_speed_mps
-        ego.speed = float(np.clip(speed, veh.speed_min_mps, veh.speed_max_mps))
+        cfg = getattr(sc, self.name)
+        ego.speed = float(np.clip(cfg.ego_speed_mps, veh.speed_min_mps, veh.speed_max_mps))
+        if getattr(cfg, "approach_m", None) is not None:
+            self._move_ego_before_junction(cfg.approach_m)
         if self.name == "roundabout":
             keep = round(5 * min(sc.density(self.name) / 0.3, 1.0))
             others = [v for v in self.inner.road.vehicles if v is not ego]
             for v in others[keep:]:
                 self.inner.road.vehicles.remove(v)
+
+    def _move_ego_before_junction(self, approach_m: float) -> None:
+        """Put the ego ``approach_m`` before the end of its lane, and drop the NPCs
+        within highway-env's 15 m spawn spacing of it (its own spawn rule)."""
+        ego = self.ego
+        lane = self.inner.road.network.get_lane(ego.lane_index)
+        s = max(lane.length - approach_m, 0.0)
+        ego.position = lane.position(s, 0.0)
+        ego.heading = lane.heading_at(s)
+        road = self.inner.road
+        for v in [v for v in road.vehicles if v is not ego]:
+            if float(np.linalg.norm(v.position - ego.position)) < 15.0:
+                road.vehicles.remove(v)
 
     # ------------------------------------------------------------------ API
     def reset(

@@ -112,7 +112,7 @@ class CarefulDriver:
     ``driver(env)`` returns the normalised ContinuousAction ``(2,)`` float32.
     """
 
-    def __init__(self, cruise_mps: float, gap_s: float = 2.0, idm: DriverIdm | None = None):
+    def __init__(self, cruise_mps: float, gap_s: float = 1.0, idm: DriverIdm | None = None):
         self.cruise_mps = cruise_mps
         self.gap_s = gap_s
         self.idm = idm or DriverIdm()

@@ -24,16 +24,33 @@ finish every scenario (``taec.envs.scripted.CarefulDriver`` uses the same rules)
    path form one junction crossing. A car is *committed* to a crossing once it is inside
    it or can no longer stop comfortably before it (v^2 / (2 * COMMIT_DECEL_MPS2) + 1 m).
    A car that is not committed stops at the crossing's entry when, on any of its zones,
-   another car (the ego included, predicted along its own route)
+   another car (the ego included, predicted along its own route) that will not be
+   through the zone a second before this one could get there
    - is committed and has not cleared the zone, or
-   - has priority (a higher lane priority, or equal priority and an earlier arrival) and
-     arrives before this car would reach the zone plus ``gap_s`` (once it is committed,
-     the others give way to it).
-   Lane priority is highway-env's own at the intersection; on the roundabout the ring
-   has priority over the entries.
+   - has priority and arrives before this car would reach the zone plus ``gap_s``
+     (once it is committed, the others give way to it).
+   On the roundabout the ring has priority over the entries. At the intersection every
+   lane is equal and the earlier arrival has priority (first come, first served): the
+   authors' NPCs have no priorities, and highway-env's main-road priority left the
+   careful driver's left turn no gap in 12 % of seeds (:func:`intersection_priority`).
 4. **No gridlock.** A car that is not committed does not enter a crossing while the car
    ahead of it is slower than 2 m/s inside the crossing or within a car length past it.
-5. **Spawn rate** (intersection; in :mod:`taec.envs.scenarios`): highway-env tries one
+5. **Merging cars are leaders.** A car that is not waiting at its line and will join
+   this car's path ahead of it (a turn into the same exit, a car cutting from the
+   roundabout's inner lane to the exit) is followed as a virtual leader at the
+   difference of the two distances to the shared lane. Without it, two committed cars
+   met side by side where their paths joined: 3 of the careful driver's 6 roundabout
+   failures in 100 seeds.
+6. **No lane change into a car alongside.** Stock MOBIL checks only the target lane's
+   own neighbours; a car on another lane that overlaps it (the ego leaving the ring
+   across it) was cut off. Lane changes are refused, or aborted, while any footprint
+   overlaps the target lane beside the car.
+7. **Bends at 3 m/s^2 lateral.** Stock roundabout NPCs circulate at their 16 m/s entry
+   speed (13 m/s^2 on the 20 m ring) and overtook the ego on the inner lane just before
+   cutting across it to the exit. An NPC's desired speed is capped so it can slow, at
+   ``COMMIT_DECEL_MPS2``, to sqrt(CURVE_ACCEL_MPS2 R) in each bend ahead (7.7 m/s on
+   the inner ring, 8.5 m/s on the outer).
+8. **Spawn rate** (intersection; in :mod:`taec.envs.scenarios`): highway-env tries one
    spawn per policy step (stock: 1 Hz); we run 10 Hz, so spawns are tried once per
    second of simulated time, giving stock's cars per second.
 
@@ -81,6 +98,12 @@ CONFLICT_DISTANCE_M = 2.5
 """Two lanes conflict where their centre lines are closer than this [m]."""
 CLUSTER_GAP_M = 10.0
 """Conflict zones closer than this along a path are one crossing [m]."""
+MERGE_LOOKAHEAD_M = 30.0
+"""How far ahead a car looks for cars that will join its path before it does [m]."""
+CURVE_ACCEL_MPS2 = 3.0
+"""Lateral acceleration an NPC accepts in a bend: 7.7 m/s on the 20 m ring [m/s^2]."""
+PASS_ACCEL_MPS2 = 3.0
+"""A brisk start (IDM's comfortable maximum), for when this car could reach a zone [m/s^2]."""
 COMMIT_DECEL_MPS2 = 3.0
 """Comfortable braking that decides whether a car can still stop [m/s^2]."""
 PATH_HALF_WIDTH_M = 1.3
@@ -242,8 +265,14 @@ def conflict_map(lanes: dict[LaneIndex, AbstractLane]) -> dict[LaneIndex, list[C
 
 
 def intersection_priority(index: LaneIndex, lane: AbstractLane) -> int:
-    """highway-env's own lane priority (intersection: 3 main road, 1 side road, turns lower)."""
-    return int(lane.priority)
+    """Every lane equal, so arrival order decides (first come, first served).
+
+    The authors' MetaDrive NPCs have no priorities at all (REFERENCE §2b). highway-env's
+    own lane priorities (3 main road, 1 side road, turns lower) were measured here
+    with every other rule in place: the main road's steady stream left the careful
+    driver's left turn no gap in 12 of 100 seeds (88 % success, gap 1 s, 30 s).
+    """
+    return 0
 
 
 def roundabout_priority(index: LaneIndex, lane: AbstractLane) -> int:
@@ -285,6 +314,12 @@ class TrafficRules:
     ego_route: tuple[LaneIndex, ...] = ()
     conflicts: dict[LaneIndex, list[Conflict]] = field(default_factory=dict)
     _snap: _Snapshot | None = None
+    why: dict[int, tuple[str, int, LaneIndex | None]] = field(default_factory=dict)
+    held: dict[Any, bool] = field(default_factory=dict)
+    """Per vehicle (the object: no id reuse), whether its latest :meth:`acceleration`
+    held it at a crossing; vehicles that left the road are dropped at ``begin_act``."""
+    """Per snapshot row, why its last :meth:`crossing_stop` said stop: (rule, blocking
+    row, blocking lane); for diagnosis and the viewer."""
 
     lanes: dict[LaneIndex, AbstractLane] = field(default_factory=dict)
 
@@ -309,6 +344,9 @@ class TrafficRules:
             index={id(v): k for k, v in enumerate(allv)},
         )
         self._snap = snap
+        self.why = {}
+        present = set(allv)
+        self.held = {v: h for v, h in self.held.items() if v in present}
         for k, v in enumerate(vs):
             path = self._path(v)
             snap.paths[k] = path
@@ -386,6 +424,19 @@ class TrafficRules:
         path.append((nxt, reach))
         return reach + self.lanes[nxt].length
 
+    def curve_speed(self, path: list[tuple[LaneIndex, float]]) -> float:
+        """The highest speed [m/s] from which a car on ``path`` can slow, at
+        ``COMMIT_DECEL_MPS2``, to take every bend ahead at ``CURVE_ACCEL_MPS2`` lateral
+        acceleration: min over circular lanes of sqrt(a_lat R + 2 b d), d the distance
+        to the bend (0 inside it); inf on a straight path."""
+        best = math.inf
+        for idx, off in path:
+            lane = self.lanes[idx]
+            if isinstance(lane, CircularLane):
+                v_c2 = CURVE_ACCEL_MPS2 * lane.radius
+                best = min(best, math.sqrt(v_c2 + 2.0 * COMMIT_DECEL_MPS2 * max(off, 0.0)))
+        return best
+
     # ---------------------------------------------------------------- leader
     def leader(self, row: int, path: list[tuple[LaneIndex, float]]) -> tuple[int, float] | None:
         """Nearest vehicle or object overlapping ``path`` ahead of vehicle ``row``.
@@ -413,6 +464,53 @@ class TrafficRules:
                 break
         return best
 
+    def lane_is_clear(self, vehicle: Any, lane_index: LaneIndex, behind_m: float = 8.0) -> bool:
+        """True when no other vehicle's footprint overlaps lane ``lane_index`` from
+        ``behind_m`` behind ``vehicle`` to a car length ahead of it, whatever lane that
+        vehicle is on (a car leaving the ring across this lane counts)."""
+        snap = self._snap
+        assert snap is not None
+        row = snap.index.get(id(vehicle))
+        if row is None or lane_index not in self.lanes:
+            return True
+        lane = self.lanes[lane_index]
+        s, lat = self._local(lane_index)
+        rel = snap.heading - lane_heading_at(lane, np.clip(s, 0.0, lane.length))
+        ext = 0.5 * (np.abs(np.sin(rel)) * snap.length + np.abs(np.cos(rel)) * snap.width)
+        d = s - s[row]
+        near = (np.abs(lat) - ext <= 0.5 * lane.width) & (d > -behind_m) & (d < snap.length[row])
+        near[row] = False
+        return not bool(near.any())
+
+    def merge_leader(
+        self, row: int, path: list[tuple[LaneIndex, float]]
+    ) -> tuple[int, float] | None:
+        """The car that will join ``path`` ahead of vehicle ``row``: the nearest car on
+        another lane, not held at its line at its latest decision (:attr:`held`),
+        whose own planned path reaches a lane of ``path`` (within ``MERGE_LOOKAHEAD_M``)
+        before this one does.
+
+        It is a virtual leader at the difference of the two distances to that lane's
+        start (a car cutting across from the roundabout's inner lane, or turning into
+        the same exit). Returns ``(row, virtual centre-to-centre gap [m])`` or None.
+        """
+        snap = self._snap
+        assert snap is not None
+        best: tuple[int, float] | None = None
+        seen = {row}
+        for idx, off in path[1:]:
+            if off > MERGE_LOOKAHEAD_M:
+                break
+            for k, off_k in snap.on_lane.get(idx, []):
+                if k in seen:
+                    continue
+                seen.add(k)  # only the first lane the two paths share
+                if self.held.get(snap.vehicles[k], False):
+                    continue  # it was waiting at its line: it gives way
+                if 0.0 < off_k < off and (best is None or off - off_k < best[1]):
+                    best = (k, off - off_k)
+        return best
+
     # ------------------------------------------------------------ crossings
     def _zones(self, path: list[tuple[LaneIndex, float]]) -> list[tuple[float, float, Conflict]]:
         zones = [
@@ -432,6 +530,7 @@ class TrafficRules:
         gap_s: float | None = None,
         until_entry: bool = True,
         lead: tuple[int, float] | None = None,
+        clear_margin_s: float = 1.0,
     ) -> float | None:
         """Where vehicle ``row`` must stop, as a path distance [m], or None to go on.
 
@@ -449,6 +548,7 @@ class TrafficRules:
         v = float(snap.speed[row])
         half = 0.5 * float(snap.length[row])
         zones = [z for z in self._zones(path) if z[1] + half + 1.0 > 0.0]
+        self.why.pop(row, None)
         if not zones:
             return None
         # the crossing: the first zone still ahead and those that follow it closely
@@ -466,6 +566,9 @@ class TrafficRules:
             my_prio = self.priority(my_lane, self.lanes[my_lane])
             reach = first if until_entry else last + 2 * half + 1.0
             my_clear = _travel_time(reach, v, 2.0, cruise_mps)
+            # the earliest this car could be at the zone (a brisk start): a car that
+            # leaves the zone ``clear_margin_s`` before that does not hold it back
+            my_soonest = _travel_time(first, v, PASS_ACCEL_MPS2, cruise_mps) - clear_margin_s
             for k, off in snap.on_lane.get(c.other, []):
                 if k == row:
                     continue
@@ -475,7 +578,10 @@ class TrafficRules:
                 if d_last + other_half + 1.0 < 0.0 or d_first > LOOKAHEAD_M:
                     continue  # cleared, or far away
                 vk = float(snap.speed[k])
+                if (d_last + other_half + half + 1.0) / max(vk, 0.1) < my_soonest:
+                    continue  # it will be through the zone before this car gets there
                 if d_first <= vk * vk / (2.0 * COMMIT_DECEL_MPS2) + 1.0:
+                    self.why[row] = ("committed", k, c.other)
                     return stop  # a committed car that has not cleared the zone
                 prio = self.priority(c.other, self.lanes[c.other])
                 eta_k = d_first / max(vk, 0.1)
@@ -485,12 +591,14 @@ class TrafficRules:
                     < (self._eta(first, v), id(me))
                 ):
                     if eta_k < my_clear + (self.gap_s if gap_s is None else gap_s):
+                        self.why[row] = ("priority", k, c.other)
                         return stop
         # no gridlock: do not enter while the car ahead stands in or just past the crossing
         if lead is not None:
             k, d = lead
             exit_ = max(z[1] for z in crossing) + float(snap.length[k]) + 2.0
             if d < exit_ + half and snap.speed[k] < 2.0 and d > entry:
+                self.why[row] = ("gridlock", k, None)
                 return stop
         return None
 
@@ -523,18 +631,19 @@ class TrafficRules:
         idm = vehicle if idm is None else idm
         row = snap.index[id(vehicle)]
         v = float(snap.speed[row])
+        paths = [snap.paths.get(row, [])]
         if v0 is None:
             v0 = getattr(vehicle, "target_speed", 0.0)
             lane = vehicle.lane
             if lane is not None and lane.speed_limit is not None:
                 v0 = float(np.clip(v0, 0.0, lane.speed_limit))
-        paths = [snap.paths.get(row, [])]
+            v0 = min(v0, self.curve_speed(paths[0]))
         tgt = getattr(vehicle, "target_lane_index", None)
         if tgt and tgt != vehicle.lane_index and tgt[:2] == vehicle.lane_index[:2]:
             paths.append(self._path(vehicle, tgt))
         acc = idm_acceleration(idm, v, v0, None, 0.0)
         leads = [self.leader(row, path) for path in paths]
-        for lead in leads:
+        for lead in leads + [self.merge_leader(row, paths[0])]:
             if lead is not None:
                 k, d = lead
                 other = snap.vehicles[k]
@@ -547,6 +656,7 @@ class TrafficRules:
         stop = self.crossing_stop(
             row, COMMIT_DECEL_MPS2, max(v0, 1.0), gap_s, until_entry, leads[0]
         )
+        self.held[vehicle] = stop is not None
         if stop is not None:
             acc = min(acc, idm_acceleration(idm, v, v0, stop, 0.0))
         return acc
@@ -602,6 +712,10 @@ class RuleVehicle(IDMVehicle):
         self.follow_road()
         if self.enable_lane_change:
             self.change_lane_policy()
+            if self.target_lane_index != self.lane_index and not rules.lane_is_clear(
+                self, self.target_lane_index
+            ):
+                self.target_lane_index = self.lane_index  # someone is alongside: abort
         steering = float(
             np.clip(
                 self.steering_control(self.target_lane_index),
@@ -612,6 +726,15 @@ class RuleVehicle(IDMVehicle):
         acc = float(np.clip(rules.acceleration(self), -self.ACC_MAX, self.ACC_MAX))
         Vehicle.act(self, {"steering": steering, "acceleration": acc})
 
+    def mobil(self, lane_index: LaneIndex) -> bool:
+        """Stock MOBIL, refused while any vehicle overlaps the target lane beside this
+        car (stock checks only the target lane's own neighbours, so it cut in on an ego
+        leaving the roundabout across it)."""
+        rules: TrafficRules | None = getattr(self.road, "taec_rules", None)
+        if rules is not None and not rules.lane_is_clear(self, lane_index):
+            return False
+        return bool(super().mobil(lane_index))
+
     def step(self, dt: float) -> None:
         """Step as stock, with the speed held >= 0 (no reversing); returns None."""
         if self.action and not self.crashed:
@@ -619,6 +742,8 @@ class RuleVehicle(IDMVehicle):
                 float(self.action["acceleration"]), -max(self.speed, 0.0) / dt
             )
         super().step(dt)
+        if self.speed < 0.0:  # v - (v / dt) * dt rounds to -1e-18
+            self.speed = 0.0
 
 
 def _act_with_rules(self: Road) -> None:

@@ -5,7 +5,8 @@ Layout of the output directory:
 * ``REPORT.md``: run status, the claims side by side with the paper, the tables, the
   figures;
 * ``tables/``: ``final``, ``at_iterations``, ``at_wall_time``, ``to_threshold``,
-  ``claims``, ``runs``, ``vae``, ``library`` as CSV, and the first five as Markdown;
+  ``claims``, ``ceiling``, ``runs``, ``vae``, ``library`` as CSV, and the first six as
+  Markdown (``ceiling``: the careful reference driver and the follower per scenario);
 * ``figures/``: ``fig7_curves.png``, ``fig10_ablation.png``, and copies of the library's
   Fig. 3 and the main VAE's Fig. 9;
 * ``plots/{scenario}/{method}.csv`` and ``plots/ablation/T{T}_z{z}.csv``: seed-mean
@@ -26,6 +27,7 @@ import pandas as pd
 
 from taec.io import write_csv, write_json
 from taec.params import Params
+from taec.report.ceiling import load_ceiling
 from taec.report.claims import CONVERGED_ITERATIONS, VERDICTS, check_claims
 from taec.report.figures import plot_fig7, plot_fig10
 from taec.report.markdown import budget_markdown, final_markdown, threshold_markdown
@@ -223,6 +225,15 @@ def _report_md(
         "",
         claims.rename(columns=str.capitalize).to_markdown(index=False),
         "",
+        "## The reachable ceiling",
+        "",
+        "What a privileged careful driver (taec.envs.scripted.CarefulDriver: it knows every",
+        "car's route and follows the traffic's own rules) and the simple route follower",
+        "reach in each scenario, measured by the `scenario` stage. Fig. 7 draws the careful",
+        "driver as a dashed line.",
+        "",
+        sections["ceiling"],
+        "",
         "## Final figures",
         "",
         sections["final"],
@@ -282,11 +293,12 @@ def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
     claims = check_claims(train, ablation, rp.final_window)
     runs = _runs_table(cells)
     vae, library, absent = _stage_metrics(data, params)
+    ceiling, no_ceiling = load_ceiling(data, params.scenarios.names)
 
     tables, figures, plots = out / "tables", out / "figures", out / "plots"
     for d in (tables, figures, plots):
         d.mkdir(parents=True, exist_ok=True)
-    problems += absent + _copy_stage_figures(data, params, figures)
+    problems += absent + no_ceiling + _copy_stage_figures(data, params, figures)
     expected = {c.spec.name: len(c.spec.seeds) for c in cells}
     sections = {
         "final": final_markdown(final),
@@ -294,6 +306,9 @@ def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
         "at_wall_time": budget_markdown(at_wall, final, "wall_time_s", expected),
         "to_threshold": threshold_markdown(to_thr, rp.success_thresholds),
         "claims": claims.to_markdown(index=False),
+        "ceiling": (
+            ceiling.round(3).to_markdown(index=False) if len(ceiling) else "(no scenario summaries)"
+        ),
         "library": library.to_markdown(index=False) if len(library) else "(no library metrics)",
         "vae": vae.round(4).to_markdown(index=False) if len(vae) else "(no VAE metrics)",
     }
@@ -303,21 +318,26 @@ def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
         ("at_wall_time", at_wall),
         ("to_threshold", to_thr),
         ("claims", claims),
+        ("ceiling", ceiling),
         ("runs", runs),
         ("vae", vae),
         ("library", library),
     ):
         write_csv(frame.round(4) if name != "claims" else frame, tables / f"{name}.csv")
-    for name in ("final", "at_iterations", "at_wall_time", "to_threshold", "claims"):
+    for name in ("final", "at_iterations", "at_wall_time", "to_threshold", "claims", "ceiling"):
         (tables / f"{name}.md").write_text(sections[name] + "\n")
 
     if any(c.curves for c in train):
-        plot_fig7(train, params.scenarios.names, figures / "fig7_curves.png")
+        plot_fig7(train, params.scenarios.names, figures / "fig7_curves.png", ceiling)
     if any(c.curves for c in ablation):
         plot_fig10(ablation, rp.final_window, figures / "fig10_ablation.png")
     _write_plot_data(cells, plots)
     drawn = {p.name for p in figures.glob("*.png")}
     (out / "REPORT.md").write_text(_report_md(params, sections, problems, claims, drawn))
     summary = _summary(final, to_thr, claims, runs)
+    summary["ceiling"] = {
+        r["scenario"]: {"careful_success": r["careful_success"], "follower_success": r["follower_success"]}
+        for _, r in ceiling.iterrows()
+    }
     write_json(summary, out / "summary.json")
     return {**summary, "problems": problems}

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from taec.plots import plt, save_figure  # taec.plots selects the Agg backend
 from taec.report.runs import CellRuns
@@ -45,14 +46,22 @@ def _band(
     ax.fill_between(xs, mean[f"{y}_lo"], mean[f"{y}_hi"], color=colour, alpha=0.18, lw=0)
 
 
-def plot_fig7(cells: Sequence[CellRuns], scenarios: Sequence[str], final: str | Path) -> None:
+def plot_fig7(
+    cells: Sequence[CellRuns],
+    scenarios: Sequence[str],
+    final: str | Path,
+    ceiling: pd.DataFrame | None = None,
+) -> None:
     """Fig. 7: one row per scenario; success and completion against iterations and wall time.
 
     Args:
         cells: train cells; one curve per method with its band over seeds.
         scenarios: row order.
         final: the PNG path (written atomically).
+        ceiling: :func:`taec.report.ceiling.load_ceiling`'s table; the careful driver's
+            success and completion are drawn as dashed lines.
     """
+    ceil = {} if ceiling is None else {r["scenario"]: r for _, r in ceiling.iterrows()}
     fig, axes = plt.subplots(
         len(scenarios),
         4,
@@ -66,6 +75,9 @@ def plot_fig7(cells: Sequence[CellRuns], scenarios: Sequence[str], final: str | 
                 if runs.spec.scenario == scenario:
                     m = runs.spec.method
                     _band(ax, runs, x, y, METHOD_LABELS.get(m, m), _COLOURS.get(m, "k"))
+            if scenario in ceil:
+                level = ceil[scenario]["careful_success" if y == "success_rate" else "careful_completion"]
+                ax.axhline(level, color="k", ls="--", lw=1.0, label="careful driver (ceiling)")
             ax.set_xlabel(xlabel)
             ax.set_ylabel(ylabel)
             ax.set_ylim(-0.02, 1.02)

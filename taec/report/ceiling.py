@@ -1,0 +1,49 @@
+"""The reachable ceiling of each scenario: the reference drivers the ``scenario`` stage
+measured (``data/scenarios/{name}/summary.json``, ``reference_drivers``)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+import pandas as pd
+
+__all__ = ["load_ceiling", "CEILING_COLUMNS"]
+
+CEILING_COLUMNS = [
+    "scenario",
+    "careful_success",
+    "careful_completion",
+    "follower_success",
+    "follower_completion",
+    "episodes",
+]
+
+
+def load_ceiling(data: Path, scenarios: Sequence[str]) -> tuple[pd.DataFrame, list[str]]:
+    """One row per scenario with the careful driver's and the follower's success rate
+    and mean road completion (fractions) over ``episodes`` seeds.
+
+    Returns the table (columns ``CEILING_COLUMNS``) and one line per scenario whose
+    summary is absent or has no reference drivers.
+    """
+    rows, missing = [], []
+    for name in scenarios:
+        path = data / "scenarios" / name / "summary.json"
+        ref = json.loads(path.read_text()).get("reference_drivers") if path.is_file() else None
+        if not ref or "careful" not in ref or "follower" not in ref:
+            missing.append(f"ceiling {name}: no reference drivers in {path}")
+            continue
+        careful, follower = ref["careful"], ref["follower"]
+        rows.append(
+            {
+                "scenario": name,
+                "careful_success": careful["success_rate"],
+                "careful_completion": careful["road_completion"],
+                "follower_success": follower["success_rate"],
+                "follower_completion": follower["road_completion"],
+                "episodes": careful["episodes"],
+            }
+        )
+    return pd.DataFrame(rows, columns=CEILING_COLUMNS), missing
