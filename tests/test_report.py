@@ -277,3 +277,35 @@ def test_ablation_claims() -> None:
     v = check_claims([], cells, window=3).set_index("claim")["verdict"]
     assert v["ablation: T = 10, z = 5 is the best setting"] == "partly"  # 10 points behind
     assert v["ablation: a horizon of 1 learns poorly"] == "not reproduced"
+
+
+def test_report_shows_the_careful_driver_as_the_ceiling(synthetic: Path, tmp_path: Path) -> None:
+    ref = {
+        "careful": {"success_rate": 0.98, "road_completion": 0.991, "episodes": 100},
+        "follower": {"success_rate": 0.61, "road_completion": 0.8, "episodes": 100},
+    }
+    path = synthetic / "scenarios/highway/summary.json"
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps({"reference_drivers": ref}))
+    out = tmp_path / "report"
+    summary = build_report(_params(), synthetic, out)
+    assert summary["ceiling"] == {"highway": {"careful_success": 0.98, "follower_success": 0.61}}
+    ceiling = pd.read_csv(out / "tables/ceiling.csv")
+    assert ceiling.to_dict("records") == [
+        {
+            "scenario": "highway",
+            "careful_success": 0.98,
+            "careful_completion": 0.991,
+            "follower_success": 0.61,
+            "follower_completion": 0.8,
+            "episodes": 100,
+        }
+    ]
+    report = (out / "REPORT.md").read_text()
+    assert "## The reachable ceiling" in report and "| highway    |              0.98 |" in report
+    scenarios = _params().scenarios.names
+    for name in scenarios:
+        if name != "highway":
+            assert any(
+                p.startswith(f"ceiling {name}: no reference drivers") for p in summary["problems"]
+            )

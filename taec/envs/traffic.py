@@ -264,6 +264,32 @@ def conflict_map(lanes: dict[LaneIndex, AbstractLane]) -> dict[LaneIndex, list[C
     return out
 
 
+_GEOMETRY_CACHE: dict[tuple[Any, ...], tuple[dict[LaneIndex, AbstractLane], Any]] = {}
+"""Lanes with connectors and their conflict map, per road-network geometry."""
+
+
+def _geometry_key(network: RoadNetwork) -> tuple[Any, ...]:
+    """A hashable signature of every lane's index, class, ends and length (rounded to
+    1 mm): networks with equal keys have equal lanes and conflicts."""
+    out = []
+    for a, tos in network.graph.items():
+        for b, group in tos.items():
+            for i, lane in enumerate(group):
+                p0, p1 = lane.position(0.0, 0.0), lane.position(lane.length, 0.0)
+                out.append(
+                    (
+                        a,
+                        b,
+                        i,
+                        type(lane).__name__,
+                        round(float(lane.length), 3),
+                        round(float(lane.width), 3),
+                    )
+                    + tuple(np.round(np.concatenate([p0, p1]), 3).tolist())
+                )
+    return tuple(out)
+
+
 def intersection_priority(index: LaneIndex, lane: AbstractLane) -> int:
     """Every lane equal, so arrival order decides (first come, first served).
 
@@ -294,7 +320,9 @@ class _Snapshot:
     length: np.ndarray  # (N,)
     width: np.ndarray  # (N,)
     index: dict[int, int]  # id(vehicle) -> row
-    local: dict[LaneIndex, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    local: dict[LaneIndex, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(
+        default_factory=dict
+    )  # lane -> every vehicle's (s, lateral, half-extent across the lane) [m]
     paths: dict[int, list[tuple[LaneIndex, float]]] = field(default_factory=dict)
     on_lane: dict[LaneIndex, list[tuple[int, float]]] = field(default_factory=dict)
 
@@ -324,8 +352,11 @@ class TrafficRules:
     lanes: dict[LaneIndex, AbstractLane] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        self.lanes = network_lanes(self.road.network)
-        self.conflicts = conflict_map(self.lanes)
+        key = _geometry_key(self.road.network)
+        if key not in _GEOMETRY_CACHE:  # every reset rebuilds the same network
+            lanes = network_lanes(self.road.network)
+            _GEOMETRY_CACHE[key] = (lanes, conflict_map(lanes))
+        self.lanes, self.conflicts = _GEOMETRY_CACHE[key]
 
     # ------------------------------------------------------------- snapshot
     def begin_act(self) -> None:
@@ -353,11 +384,17 @@ class TrafficRules:
             for idx, off in path:
                 snap.on_lane.setdefault(idx, []).append((k, off))
 
-    def _local(self, idx: LaneIndex) -> tuple[np.ndarray, np.ndarray]:
+    def _local(self, idx: LaneIndex) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every snapshot vehicle's longitudinal and lateral position on lane ``idx`` and
+        the half-extent of its footprint across that lane, ``(N,)`` each [m]; cached."""
         snap = self._snap
         assert snap is not None
         if idx not in snap.local:
-            snap.local[idx] = lane_local_coordinates(self.lanes[idx], snap.xy)
+            lane = self.lanes[idx]
+            s, lat = lane_local_coordinates(lane, snap.xy)
+            rel = snap.heading - lane_heading_at(lane, np.clip(s, 0.0, lane.length))
+            ext = 0.5 * (np.abs(np.sin(rel)) * snap.length + np.abs(np.cos(rel)) * snap.width)
+            snap.local[idx] = (s, lat, ext)
         return snap.local[idx]
 
     # ----------------------------------------------------------------- paths
@@ -448,9 +485,7 @@ class TrafficRules:
         best: tuple[int, float] | None = None
         for idx, off in path:
             lane = self.lanes[idx]
-            s, lat = self._local(idx)
-            rel = snap.heading - lane_heading_at(lane, np.clip(s, 0.0, lane.length))
-            ext = 0.5 * (np.abs(np.sin(rel)) * snap.length + np.abs(np.cos(rel)) * snap.width)
+            s, lat, ext = self._local(idx)
             d = off + s
             ok = (np.abs(lat) - ext <= PATH_HALF_WIDTH_M) & (s >= -2.5) & (s <= lane.length + 2.5)
             ok &= d > 0.0
@@ -474,9 +509,7 @@ class TrafficRules:
         if row is None or lane_index not in self.lanes:
             return True
         lane = self.lanes[lane_index]
-        s, lat = self._local(lane_index)
-        rel = snap.heading - lane_heading_at(lane, np.clip(s, 0.0, lane.length))
-        ext = 0.5 * (np.abs(np.sin(rel)) * snap.length + np.abs(np.cos(rel)) * snap.width)
+        s, lat, ext = self._local(lane_index)
         d = s - s[row]
         near = (np.abs(lat) - ext <= 0.5 * lane.width) & (d > -behind_m) & (d < snap.length[row])
         near[row] = False
@@ -519,7 +552,15 @@ class TrafficRules:
         zones.sort(key=lambda z: z[0])
         return zones
 
-    def _eta(self, d: float, v: float) -> float:
+    @staticmethod
+    def _arrival(d: float, v: float) -> float:
+        """When a car ``d`` m from a zone at ``v`` m/s gets there, for first-come order
+        (one formula for every car, so two cars agree on who is first) [s].
+
+        At its current speed, but at least 1 m/s: a standing car ranks late for a far
+        zone. A brisk-start estimate instead (0 to 8 m/s at 3 m/s^2) gave 97 %, not 98 %,
+        for the careful driver at the intersection (100 seeds).
+        """
         return d / max(v, 1.0)
 
     def crossing_stop(
@@ -543,7 +584,6 @@ class TrafficRules:
         """
         snap = self._snap
         assert snap is not None
-        me = snap.vehicles[row]
         path = snap.paths.get(row, [])
         v = float(snap.speed[row])
         half = 0.5 * float(snap.length[row])
@@ -587,8 +627,7 @@ class TrafficRules:
                 eta_k = d_first / max(vk, 0.1)
                 if prio > my_prio or (
                     prio == my_prio
-                    and (self._eta(d_first, vk), id(snap.vehicles[k]))
-                    < (self._eta(first, v), id(me))
+                    and (self._arrival(d_first, vk), k) < (self._arrival(first, v), row)
                 ):
                     if eta_k < my_clear + (self.gap_s if gap_s is None else gap_s):
                         self.why[row] = ("priority", k, c.other)
@@ -636,7 +675,7 @@ class TrafficRules:
             v0 = getattr(vehicle, "target_speed", 0.0)
             lane = vehicle.lane
             if lane is not None and lane.speed_limit is not None:
-                v0 = float(np.clip(v0, 0.0, lane.speed_limit))
+                v0 = min(max(v0, 0.0), float(lane.speed_limit))
             v0 = min(v0, self.curve_speed(paths[0]))
         tgt = getattr(vehicle, "target_lane_index", None)
         if tgt and tgt != vehicle.lane_index and tgt[:2] == vehicle.lane_index[:2]:
@@ -716,14 +755,9 @@ class RuleVehicle(IDMVehicle):
                 self, self.target_lane_index
             ):
                 self.target_lane_index = self.lane_index  # someone is alongside: abort
-        steering = float(
-            np.clip(
-                self.steering_control(self.target_lane_index),
-                -self.MAX_STEERING_ANGLE,
-                self.MAX_STEERING_ANGLE,
-            )
-        )
-        acc = float(np.clip(rules.acceleration(self), -self.ACC_MAX, self.ACC_MAX))
+        lim = self.MAX_STEERING_ANGLE
+        steering = min(max(float(self.steering_control(self.target_lane_index)), -lim), lim)
+        acc = min(max(float(rules.acceleration(self)), -self.ACC_MAX), self.ACC_MAX)
         Vehicle.act(self, {"steering": steering, "acceleration": acc})
 
     def mobil(self, lane_index: LaneIndex) -> bool:

@@ -336,7 +336,10 @@ def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
     (out / "REPORT.md").write_text(_report_md(params, sections, problems, claims, drawn))
     summary = _summary(final, to_thr, claims, runs)
     summary["ceiling"] = {
-        r["scenario"]: {"careful_success": r["careful_success"], "follower_success": r["follower_success"]}
+        r["scenario"]: {
+            "careful_success": r["careful_success"],
+            "follower_success": r["follower_success"],
+        }
         for _, r in ceiling.iterrows()
     }
     write_json(summary, out / "summary.json")

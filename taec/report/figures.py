@@ -76,7 +76,9 @@ def plot_fig7(
                     m = runs.spec.method
                     _band(ax, runs, x, y, METHOD_LABELS.get(m, m), _COLOURS.get(m, "k"))
             if scenario in ceil:
-                level = ceil[scenario]["careful_success" if y == "success_rate" else "careful_completion"]
+                level = ceil[scenario][
+                    "careful_success" if y == "success_rate" else "careful_completion"
+                ]
                 ax.axhline(level, color="k", ls="--", lw=1.0, label="careful driver (ceiling)")
             ax.set_xlabel(xlabel)
             ax.set_ylabel(ylabel)
