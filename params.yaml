@@ -28,6 +28,7 @@ speed_profile:
   v0_mps: {min: 0.0, max: 15.0, count: 7}          # 2.5 m/s steps
   a0_mps2: {min: -2.0, max: 2.0, count: 3}
   v_end_mps: {min: 0.0, max: 15.0, count: 7}
+  settle_times_s: null   # null: v_end at horizon_s (the paper's one cubic)
   min_path_fraction: 0.5  # a trajectory drives at least half of its path
 
 # Slicing (window T, stride max(1, T/2)) and the 5-D lookup-table filter.

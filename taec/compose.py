@@ -112,17 +112,25 @@ def generate_raw(params: Params, progress: bool = True) -> RawTrajectories:
     t_solve = time.perf_counter()
 
     # 2. Speed profiles.
+    # Every (v0, a0, v_end) grid once per settle time, in params order.
     v0, a0, ve = speed_profile.profile_grid(
         sp.v0_mps.values(), sp.a0_mps2.values(), sp.v_end_mps.values()
     )
-    q = speed_profile.fit_cubic(v0, a0, ve, sp.horizon_s)
-    vmin, vmax, amax = speed_profile.speed_and_accel_bounds(q, sp.horizon_s)
+    settles = sp.settle_times()
+    settle = np.repeat(np.asarray(settles, dtype=np.float64), v0.size)
+    q = np.concatenate([speed_profile.fit_cubic(v0, a0, ve, t_s) for t_s in settles])
+    bounds = [
+        speed_profile.speed_and_accel_bounds(q[k * v0.size : (k + 1) * v0.size], t_s)
+        for k, t_s in enumerate(settles)
+    ]
+    vmin, vmax, amax = (np.concatenate([b[i] for b in bounds]) for i in range(3))
+    v0 = np.tile(v0, len(settles))
     speed_bad = (vmin < veh.speed_min_mps - _EPS) | (vmax > veh.speed_max_mps + _EPS)
     accel_bad = ~speed_bad & (amax > veh.accel_max_mps2 + _EPS)
     prof_ids = np.flatnonzero(~speed_bad & ~accel_bad)
-    q = q[prof_ids]
-    s_grid = speed_profile.arc_length(q, t_grid)  # (K, N + 1)
-    v_grid = speed_profile.speed(q, t_grid)
+    q, settle = q[prof_ids], settle[prof_ids]
+    s_grid = speed_profile.arc_length(q, t_grid, settle)  # (K, N + 1)
+    v_grid = speed_profile.speed(q, t_grid, settle)
     s_end = s_grid[:, -1]
 
     # 3. Pairs (path x profile), each with exactly one reason when dropped.

@@ -188,7 +188,15 @@ class SpeedProfileParams(_FloatsAccepted):
     a0_mps2: GridRange
     """Initial accelerations [m/s^2]."""
     v_end_mps: GridRange
-    """Final speeds [m/s], reached at T_h with zero acceleration."""
+    """Final speeds [m/s], reached at the settle time with zero acceleration."""
+    settle_times_s: list[float] | None = Field(None, min_length=1)
+    """When the cubic reaches v_end and then holds it [s], each in (0, horizon_s]; the
+    grid is repeated per settle time. null: [horizon_s] (the paper's one cubic)."""
+
+    def settle_times(self) -> list[float]:
+        """The settle times [s]: ``settle_times_s`` or ``[horizon_s]``."""
+        return list(self.settle_times_s) if self.settle_times_s else [self.horizon_s]
+
     min_path_fraction: float = Field(0.5, ge=0.0, le=1.0)
     """A trajectory must traverse at least this fraction of its path's length."""
 
@@ -622,6 +630,13 @@ class Params(_Strict):
             raise ParamsError(
                 "must be a whole number of vehicle.dt_s steps", key="speed_profile.horizon_s"
             )
+        for t_s in self.speed_profile.settle_times():
+            if not 0.0 < t_s <= self.speed_profile.horizon_s:
+                raise ParamsError(
+                    f"{t_s} must lie in (0, speed_profile.horizon_s ="
+                    f" {self.speed_profile.horizon_s}]",
+                    key="speed_profile.settle_times_s",
+                )
         for name in ("v0_mps", "v_end_mps"):
             g: GridRange = getattr(self.speed_profile, name)
             if g.min < self.vehicle.speed_min_mps or g.max > self.vehicle.speed_max_mps:

@@ -10,6 +10,11 @@ Four boundary conditions fix the cubic over the horizon T_h:
 
 Solving gives q0 = v0, q1 = a0, q2 = (3D + a0 T) / T^2, q3 = -(2D + a0 T) / T^3 with
 D = v_end - v0 - a0 T.
+
+A profile may settle before the raw trajectory's horizon: with a settle time
+T_s < T_h the cubic is fitted over [0, T_s] and v = v_end after it (``settle_s`` of
+:func:`speed` and :func:`arc_length`). Short settle times give the hard braking and
+acceleration that a 4-s cubic cannot (5 m/s to a stop within 1 s).
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ __all__ = [
     "arc_length",
     "speed_and_accel_bounds",
     "profile_grid",
+    "settled_time",
 ]
 
 
@@ -43,9 +49,19 @@ def fit_cubic(v0: np.ndarray, a0: np.ndarray, v_end: np.ndarray, horizon_s: floa
     return np.stack([v0, a0, q2, q3], axis=-1)
 
 
-def speed(q: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Return v(t) [m/s], shape ``(n, len(t))`` for coefficients ``(n, 4)``."""
+def settled_time(t: np.ndarray, settle_s: np.ndarray | None, n: int) -> np.ndarray:
+    """Times ``t (len(t),)`` clipped to each profile's settle time ``settle_s (n,)``
+    [s]: ``(n, len(t))``, or ``(1, len(t))`` unclipped when ``settle_s`` is None."""
     t = np.asarray(t, dtype=np.float64)[None, :]
+    if settle_s is None:
+        return t
+    return np.minimum(t, np.asarray(settle_s, dtype=np.float64).reshape(n, 1))
+
+
+def speed(q: np.ndarray, t: np.ndarray, settle_s: np.ndarray | None = None) -> np.ndarray:
+    """Return v(t) [m/s], shape ``(n, len(t))`` for coefficients ``(n, 4)``; with
+    ``settle_s (n,)`` [s], v holds its settle-time value afterwards."""
+    t = settled_time(t, settle_s, len(q))
     return q[:, :1] + t * (q[:, 1:2] + t * (q[:, 2:3] + t * q[:, 3:4]))
 
 
@@ -55,10 +71,16 @@ def acceleration(q: np.ndarray, t: np.ndarray) -> np.ndarray:
     return q[:, 1:2] + t * (2.0 * q[:, 2:3] + t * 3.0 * q[:, 3:4])
 
 
-def arc_length(q: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Return s(t) = integral_0^t v [m], in closed form, shape ``(n, len(t))``."""
-    t = np.asarray(t, dtype=np.float64)[None, :]
-    return t * (q[:, :1] + t * (q[:, 1:2] / 2 + t * (q[:, 2:3] / 3 + t * q[:, 3:4] / 4)))
+def arc_length(q: np.ndarray, t: np.ndarray, settle_s: np.ndarray | None = None) -> np.ndarray:
+    """Return s(t) = integral_0^t v [m], in closed form, shape ``(n, len(t))``; with
+    ``settle_s (n,)`` [s], the cubic's arc length up to the settle time plus v_end times
+    the time since."""
+    tt = np.asarray(t, dtype=np.float64)
+    ts = settled_time(tt, settle_s, len(q))
+    cubic = ts * (q[:, :1] + ts * (q[:, 1:2] / 2 + ts * (q[:, 2:3] / 3 + ts * q[:, 3:4] / 4)))
+    if settle_s is None:
+        return cubic
+    return cubic + speed(q, tt, settle_s) * (tt[None, :] - ts)
 
 
 def speed_and_accel_bounds(

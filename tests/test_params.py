@@ -77,6 +77,13 @@ def test_horizon_longer_than_raw_trajectory(tmp_path: Path) -> None:
     assert "library.horizons" in msg and "20 steps" in msg
 
 
+def test_settle_time_beyond_the_horizon(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["speed_profile"]["settle_times_s"] = [1.0, 3.0]  # horizon_s is 2.0 here
+    msg = _error(tmp_path, d)
+    assert "speed_profile.settle_times_s" in msg and "(0, speed_profile.horizon_s = 2.0]" in msg
+
+
 def test_min_greater_than_max(tmp_path: Path) -> None:
     d = tiny_dict()
     d["lattice"]["heading_deg"] = {"min": 30.0, "max": -30.0, "count": 3}

@@ -52,3 +52,31 @@ def test_exact_bounds_match_dense_sampling() -> None:
     np.testing.assert_allclose(amax, np.abs(a).max(axis=1), atol=1e-6)
     # Some profiles overshoot: the bounds must catch an interior extremum.
     assert np.any(vmax > np.maximum(q[:, 0], spf.speed(q, np.array([4.0]))[:, 0]) + 0.1)
+
+
+def test_a_settled_profile_holds_v_end_and_integrates_to_its_arc_length() -> None:
+    v0, a0, ve = spf.profile_grid(
+        np.array([5.0, 10.0]), np.array([-5.0, 0.0, 5.0]), np.array([0.0, 7.5])
+    )
+    settle = np.where(np.arange(v0.size) % 2 == 0, 1.0, 2.5)
+    q = np.concatenate(
+        [spf.fit_cubic(v0[settle == t], a0[settle == t], ve[settle == t], t) for t in (1.0, 2.5)]
+    )
+    settle = np.concatenate([settle[settle == 1.0], settle[settle == 2.5]])
+    order = np.concatenate(
+        [np.flatnonzero(np.arange(v0.size) % 2 == 0), np.flatnonzero(np.arange(v0.size) % 2 == 1)]
+    )
+    t = np.linspace(0.0, 4.0, 40001)
+    v = spf.speed(q, t, settle)
+    after = t[None, :] >= settle[:, None]
+    np.testing.assert_allclose(
+        np.where(after, v, ve[order][:, None]), ve[order][:, None].repeat(t.size, 1), atol=1e-12
+    )
+    np.testing.assert_allclose(v[:, 0], v0[order], atol=1e-12)
+    s_num = np.concatenate(
+        [np.zeros((len(q), 1)), np.cumsum((v[:, 1:] + v[:, :-1]) / 2 * np.diff(t), axis=1)],
+        axis=1,
+    )
+    np.testing.assert_allclose(spf.arc_length(q, t, settle), s_num, atol=1e-6)
+    # without a settle time: the plain cubic, which keeps changing after 1 s
+    assert not np.allclose(spf.speed(q, t), v)

@@ -1,0 +1,200 @@
+"""Benchmark: how much of the smooth feasible 1-s manoeuvre set the library and decoder span.
+
+For each initial speed v0 in {2, 5, 8, 12} m/s, prints the size of the reference set
+(:func:`taec.diversity.reference_set`: linear steering, constant acceleration, within the
+library's limits), the share of it covered by the library's skills that start within
+``--window`` of v0 and by the decoder's skills over the RL latent box, and the share of
+those library skills the decoder reproduces. Coverage: an end state within 0.5 m, 5 deg
+and 0.5 m/s (:func:`taec.diversity.coverage`). Writes ``diversity.json`` and a Fig. 3-style
+``fig_diversity.png`` (end heading against end lateral offset) to ``--out``.
+
+    python benchmarks/diversity.py [--params params.yaml] [--data data] [--horizon 10]
+        [--latent 5] [--out benchmarks/out/diversity]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import torch
+
+from taec import diversity
+from taec.io import write_json
+from taec.kinematics import Bicycle
+from taec.library import skills_from_frame
+from taec.params import load_params_or_exit
+from taec.plots import plt, save_figure, subsample
+from taec.vae import SkillVAE
+
+REPO = Path(__file__).resolve().parents[1]
+V0S = (2.0, 5.0, 8.0, 12.0)  # [m/s]
+TOL = {"tol_xy_m": 0.5, "tol_heading_rad": math.radians(5.0), "tol_v_mps": 0.5}
+
+
+def _plot(
+    rows: list[dict[str, Any]], sets: dict[float, dict[str, np.ndarray]], final: Path
+) -> None:
+    """One panel per v0: end heading [deg] against end lateral offset y [m]."""
+    fig, axes = plt.subplots(1, len(sets), figsize=(4.2 * len(sets), 4.2), sharey=True)
+    for ax, row, (v0, s) in zip(np.atleast_1d(axes), rows, sets.items(), strict=True):
+        for name, colour, size, alpha, label in (
+            ("reference", "0.8", 4, 1.0, f"reference ({row['reference']})"),
+            ("decoder", "tab:red", 2, 0.3, f"decoder ({row['decoder_samples']})"),
+            ("library", "tab:blue", 3, 0.6, f"library ({row['library_skills']})"),
+        ):
+            pts = s[name]
+            idx = subsample(pts.shape[0], 6000)
+            ax.scatter(
+                pts[idx, 1],
+                np.rad2deg(pts[idx, 2]),
+                s=size,
+                c=colour,
+                alpha=alpha,
+                lw=0,
+                label=label,
+                rasterized=True,
+            )
+        ax.set_title(
+            f"v0 = {v0:g} m/s: library {row['library_covers_reference']:.0%}, "
+            f"decoder {row['decoder_covers_reference']:.0%}",
+            fontsize=9,
+        )
+        ax.set_xlabel("end lateral offset y [m]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, markerscale=3, loc="upper left")
+    np.atleast_1d(axes)[0].set_ylabel("end heading [deg]")
+    save_figure(fig, final)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark, print the table, write JSON and PNG; 1 if inputs are missing."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--params", default=str(REPO / "params.yaml"))
+    ap.add_argument("--data", default=str(REPO / "data"), type=Path)
+    ap.add_argument("--horizon", default=10, type=int, help="skill horizon T [steps]")
+    ap.add_argument("--latent", default=5, type=int, help="latent size of the VAE")
+    ap.add_argument("--out", default=str(REPO / "benchmarks/out/diversity"), type=Path)
+    ap.add_argument("--steer-grid", default=61, type=int, help="values of delta(0), delta(T dt)")
+    ap.add_argument("--accel-grid", default=41, type=int, help="values of the acceleration")
+    ap.add_argument("--decoder-samples", default=100_000, type=int, help="uniform z per v0")
+    ap.add_argument("--window", default=0.5, type=float, help="library |v0 - v0_skill| [m/s]")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    params = load_params_or_exit(args.params)
+    t, d = args.horizon, args.latent
+    library_path = args.data / f"library/T{t}/skills.parquet"
+    model_path = args.data / f"vae/T{t}_z{d}/model.pt"
+    for path, stage in ((library_path, f"library@{t}"), (model_path, f"vae@{t}-{d}")):
+        if not path.exists():
+            print(f"error: {path} not found (run `dvc repro {stage}` first)", file=sys.stderr)
+            return 1
+
+    veh = params.vehicle
+    skills = skills_from_frame(pd.read_parquet(library_path))
+    if skills.horizon != t:
+        print(f"error: {library_path} holds T = {skills.horizon}, not {t}", file=sys.stderr)
+        return 1
+    model = SkillVAE.load(model_path)
+    if model.config.horizon != t or model.config.latent_dim != d:
+        print(
+            f"error: {model_path} is T = {model.config.horizon}, z = {model.config.latent_dim}",
+            file=sys.stderr,
+        )
+        return 1
+    if model.config.bicycle != Bicycle.from_params(veh):
+        print(
+            f"error: {model_path} was trained for another vehicle than params.yaml's",
+            file=sys.stderr,
+        )
+        return 1
+    box = params.methods.latent_box
+    latents = diversity.latent_samples(d, box, args.decoder_samples, seed=params.seed)
+    library = diversity.end_states_of_library(skills, V0S, args.window)
+
+    rows: list[dict[str, Any]] = []
+    sets: dict[float, dict[str, np.ndarray]] = {}
+    t0 = time.perf_counter()
+    for v0 in V0S:
+        ref = diversity.reference_set(veh, v0, t, args.steer_grid, args.steer_grid, args.accel_grid)
+        controls, states = diversity.decoder_skills(model, veh, v0, latents, progress=True)
+        dec = states[:, -1].copy()
+        dec[:, 2] = np.pi - np.mod(np.pi - dec[:, 2], 2.0 * np.pi)  # wrap to (-pi, pi]
+        lat_ok = diversity.max_lateral_accel(controls, states, veh) <= veh.lat_accel_max_mps2 + 1e-9
+        lib = library[v0]
+        rows.append(
+            {
+                "v0_mps": v0,
+                "reference": ref.n,
+                "reference_candidates": ref.candidates,
+                "reference_dropped": ref.dropped,
+                "library_skills": int(lib.shape[0]),
+                "decoder_samples": int(dec.shape[0]),
+                "decoder_over_lat_accel": float(1.0 - lat_ok.mean()),
+                "library_covers_reference": diversity.coverage(ref.end, lib, **TOL),
+                "decoder_covers_reference": diversity.coverage(ref.end, dec, **TOL),
+                "decoder_within_lat_accel_covers_reference": diversity.coverage(
+                    ref.end, dec[lat_ok], **TOL
+                ),
+                "decoder_covers_library": diversity.coverage(lib, dec, **TOL),
+            }
+        )
+        sets[v0] = {"reference": ref.end, "library": lib, "decoder": dec}
+    seconds = time.perf_counter() - t0
+
+    print(
+        f"skill diversity, T = {t} ({t * veh.dt_s:g} s), VAE z = {d}, latent box ±{box:g};"
+        f" tolerance 0.5 m, 5 deg, 0.5 m/s"
+    )
+    head = (
+        f"{'v0 [m/s]':>8}  {'reference':>9}  {'library':>7}  {'lib->ref':>8}  "
+        f"{'dec->ref':>8}  {'dec->lib':>8}  {'dec>a_lat':>9}  {'decOK->ref':>10}"
+    )
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        print(
+            f"{r['v0_mps']:8g}  {r['reference']:9d}  {r['library_skills']:7d}  "
+            f"{r['library_covers_reference']:8.1%}  {r['decoder_covers_reference']:8.1%}  "
+            f"{r['decoder_covers_library']:8.1%}  {r['decoder_over_lat_accel']:9.1%}  "
+            f"{r['decoder_within_lat_accel_covers_reference']:10.1%}"
+        )
+    print(
+        "lib->ref, dec->ref: share of the reference the library / the decoder covers;"
+        " dec->lib: share of the library's skills the decoder reproduces;"
+        f" dec>a_lat: decoded skills over |a_lat| = {veh.lat_accel_max_mps2:g} m/s^2;"
+        " decOK->ref: dec->ref with only the decoded skills within that limit"
+    )
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_json(
+        {
+            "horizon": t,
+            "latent_dim": d,
+            "latent_box": box,
+            "latent_sampling": f"uniform, {args.decoder_samples} per v0, seed {params.seed}",
+            "library_v0_window_mps": args.window,
+            "reference_grid": {"steer": args.steer_grid, "accel": args.accel_grid},
+            "lateral_accel_definition": "course (v^2 d(heading + beta)/ds), as taec.compose",
+            "tolerance": {"xy_m": 0.5, "heading_deg": 5.0, "v_mps": 0.5},
+            "seconds": round(seconds, 1),
+            "rows": rows,
+        },
+        args.out / "diversity.json",
+    )
+    _plot(rows, sets, args.out / "fig_diversity.png")
+    print(
+        f"wrote {args.out / 'diversity.json'} and {args.out / 'fig_diversity.png'}"
+        f" ({seconds:.0f} s)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,161 @@
+# taec parameters: the paper protocol. Every stage validates this file at start.
+# Units: metres, seconds, radians, m/s, unless a key ends in _deg.
+seed: 0
+
+# highway-env's kinematic bicycle (Vehicle.step) and its ContinuousAction limits.
+vehicle:
+  length_m: 5.0          # wheelbase l_f + l_r = Vehicle.LENGTH [m]
+  cg_to_rear_m: 2.5      # l_r = LENGTH / 2 [m]
+  speed_min_mps: 0.0     # speed_range[0]: no reversing [m/s]
+  speed_max_mps: 15.0    # speed_range[1] [m/s]
+  accel_max_mps2: 5.0    # acceleration_range (-5, 5) [m/s^2]
+  steer_max_rad: 0.7853981633974483  # steering_range ±pi/4 [rad]
+  lat_accel_max_mps2: 6.0  # v^2 kappa limit for skills; the kinematic model has none [m/s^2]
+  dt_s: 0.1              # simulation = policy = 10 Hz [s]
+
+# End nodes in the ego frame, joined to the origin by cubic curvature spirals.
+lattice:
+  longitudinal_m: {min: 4.0, max: 64.0, count: 16}    # 4 m steps
+  lateral_m: {min: -16.0, max: 16.0, count: 17}       # 2 m: half a lane; ±2 lanes = ±8 m
+  heading_deg: {min: -90.0, max: 90.0, count: 13}     # 15 deg steps
+  newton_max_iter: 40
+  newton_tol_m: 1.0e-6
+  max_length_ratio: 2.0  # drop spirals longer than 2x their chord (loops)
+
+# Cubic speed profiles: v(0)=v0, v'(0)=a0, v(T_h)=v_end, v'(T_h)=0.
+speed_profile:
+  horizon_s: 4.0                                   # T_h [s] = 40 steps
+  v0_mps: {min: 0.0, max: 15.0, count: 7}          # 2.5 m/s steps
+  a0_mps2: {min: -5.0, max: 5.0, count: 5}
+  v_end_mps: {min: 0.0, max: 15.0, count: 7}
+  settle_times_s: [1.0, 2.0, 4.0]   # null: v_end at horizon_s (the paper's one cubic)
+  min_path_fraction: 0.5  # a trajectory drives at least half of its path
+
+# Slicing (window T, stride max(1, T/2)) and the 5-D lookup-table filter.
+library:
+  horizons: [1, 10, 20]  # skill horizons T [steps]; the main model uses 10
+  bins:                  # cell sizes for a 1-s skill; x, y, heading, arc scale with T*dt
+    x_m: 0.5
+    y_m: 0.2
+    heading_deg: 2.0
+    v_mps: 0.5
+    arc_m: 0.5
+
+# Skill VAE (Sec. III-B): LSTM encoder -> Gaussian z; autoregressive LSTM decoder -> T
+# controls integrated by highway-env's bicycle. One model per horizon x latent size.
+vae:
+  latent_dims: [2, 5, 10]
+  main_horizon: 10       # the model RL uses: T = 10, z = 5
+  main_latent_dim: 5
+  hidden: 64
+  embed: 64
+  beta_kl: 0.001
+  loss: {position: 1.0, speed: 1.0, heading: 1.0, final_position: 0.1}
+  lr: 0.002              # Adam, cosine-decayed to 0 over the epochs
+  batch_size: 256
+  epochs: 40
+  val_fraction: 0.1
+  checkpoint_every: 1
+  device: auto           # auto: CUDA when present
+
+# Driving scenarios on highway-env (simulation = policy = 10 Hz, ContinuousAction).
+scenarios:
+  names: [highway, roundabout, intersection]
+  preview_episodes: 10   # scripted episodes the `scenario` stage records
+  reference_episodes: 100  # seeds over which it measures the careful driver and the follower
+  traffic_density: 0.3   # 0.3 = highway-env's own default traffic (cars/s too); per scenario below
+  stock_traffic: false   # true: highway-env's own NPCs (reversing, no yielding), for comparison
+  route_corridor_m: 4.0  # farther from the route (one lane width) ends the episode off_road
+  goal_tolerance_m: 1.0  # success: progress >= route length - tolerance
+  highway:               # highway-v0
+    duration_s: 30.0
+    route_length_m: 250.0
+    lanes: 4
+    speed_limit_mps: 18.0  # traffic spawns at 0.7-0.8 of it
+    ego_speed_mps: 10.0
+    traffic_density: null  # null: scenarios.traffic_density
+  roundabout:            # roundabout-v1: enter south, leave by the north exit
+    duration_s: 25.0     # 20 s timed the careful driver out behind ring traffic at 7.7-8.5 m/s
+    exit: nxs
+    exit_distance_m: 20.0
+    approach_m: null     # null: highway-env's start
+    ego_speed_mps: 8.0
+    traffic_density: null
+  intersection:          # intersection-v2: the left turn
+    duration_s: 30.0     # 20 s timed the careful driver out waiting for gaps
+    exit: o1
+    exit_distance_m: 60.0
+    approach_m: 20.0     # stock starts 25-45 m out: driving straight on earned 0.51-0.59
+    ego_speed_mps: 8.0
+    traffic_density: null  # the authors' runs used 0.45 here (REFERENCE §2b)
+
+# Per-step reward: c1 driving + c2 speed + c3 termination + c4 jerk (authors' dense reward).
+reward:
+  driving: 0.2           # per metre of route progress x lateral factor
+  speed: 0.05            # x v / v_max
+  low_speed: -0.04       # while v < low_speed_mps
+  low_speed_mps: 4.0
+  heading: -0.15         # x |heading error to lane| [rad]
+  jerk_bonus: 0.03
+  jerk: -0.6             # x tanh(|jerk| / jerk_scale_mps3)
+  jerk_scale_mps3: 100.0
+  success: 10.0
+  crash: -4.0
+  off_road: -5.0
+  timeout: -5.0
+  terminal_replaces_step: true
+
+# Bird's-eye view: 5 x size_px x size_px uint8, ego-centred, rotated with the ego.
+bev:
+  size_px: 64
+  m_per_px: 0.8          # 51 m across (paper: 200 px x 0.25 m = 50 m)
+  ego_history: 10
+
+# RL methods (paper Sec. III-C, IV): TaEc-RL and its baselines, on Stable-Baselines3.
+methods:
+  names: [taec, flat_taec, sac, sac_constant, ppo]
+  latent_box: 2.0        # SAC action [-1, 1]^d -> z in [-2, 2]^d
+  encoder: lean          # lean: BevSpeedExtractor (3 convs); nature: SB3 default NatureCNN
+  features_dim: 128      # lean encoder output
+  sac: {lr: 0.0003, gamma: 0.99, tau: 0.005, batch_size: 128, buffer_size: 100000,
+        learning_starts: 10000, initial_ent_coef: 0.2}
+  ppo: {lr: 0.0003, gamma: 0.99, n_steps: 2048, batch_size: 64, n_epochs: 10}
+  # Per-method changes to sac / ppo (their keys), one entry per method: DVC tracks
+  # methods.overrides.<method> per train cell, so an override reruns that method only:
+  #   dvc exp run -S '++methods.overrides.sac_constant.gamma=0.9'
+  overrides: {taec: {}, flat_taec: {}, sac: {}, sac_constant: {}, ppo: {}}
+
+# RL runs: budgets in gradient steps, evaluation on fixed seeds disjoint from training.
+train:
+  seeds: [0, 1, 2]       # real, distinct seeds (training episodes draw from them)
+  iterations: 100000     # gradient steps per run; long enough for SAC and PPO to plateau
+  eval_every: 1000       # paper: evaluation every 1000 iterations
+  eval_episodes: 10
+  checkpoint_every: 5000 # model + replay buffer + RNG + curve; a killed run resumes here
+  executor: ray          # ray: the seeds of a cell in parallel (RAY_ADDRESS: a cluster)
+  cpus_per_run: 1        # cores (Ray resources, torch threads) per seed
+  device: auto           # auto: CUDA when present
+
+# Ablation (paper Sec. IV): TaEc-RL over skill horizon x latent size, with the matching
+# library and VAE. Evaluation and checkpoints follow `train`.
+ablation:
+  scenario: highway
+  horizons: [1, 10, 20]
+  latent_dims: [2, 5, 10]
+  seeds: [0, 1, 2]
+  iterations: 100000
+
+# Rollout recordings: data/runs/S/M/seed{k}/recordings/ (index.parquet, *.mcap, *.rrd).
+recording:
+  enabled: true
+  formats: [mcap, rrd]   # mcap: Foxglove; rrd: the Rerun viewer
+  train_every_episodes: 1  # every k-th training episode, lightweight (no BEV); 0: none
+  bev_every_steps: 1     # evaluation episodes carry the BEV every k steps
+  scene_radius_m: 150.0  # other vehicles recorded within this distance of the ego [m]
+
+# The aggregate stage (data/report/): tables at these budgets, mean ± std over seeds.
+report:
+  iteration_budgets: [2500, 5000, 10000, 20000]   # gradient steps; "final" is added
+  wall_time_budgets_s: [3600, 14400, 43200, 86400] # 1 h, 4 h, 12 h, 24 h [s]
+  success_thresholds: [0.6, 0.9]  # iterations to the first seed-mean success >= each
+  final_window: 3                 # "final": mean of each seed's last 3 evaluations

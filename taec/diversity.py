@@ -1,0 +1,459 @@
+"""Skill diversity: do the library and the decoder span the smooth feasible manoeuvres?
+
+The reference set is every manoeuvre of ``horizon`` steps of ``dt`` with steering linear in
+time and constant acceleration that keeps the library's own limits (speed range, |a|,
+|delta|, lateral acceleration), integrated by highway-env's kinematic bicycle
+(:func:`taec.kinematics.rollout_np`) from (0, 0, 0, v0). A set of candidate end states
+*covers* a reference end state when one candidate lies within a tolerance of it in
+position, heading and speed (:func:`coverage`).
+
+Lateral acceleration follows :mod:`taec.compose`: v^2 |kappa| with kappa the curvature of
+the path of the centre of gravity, d(course)/ds, course = heading + beta. For the bicycle,
+beta = atan(l_r / L * tan(delta)) and d(heading)/ds = sin(beta) / l_r, so
+
+    kappa = sin(beta) / l_r + (d beta / dt) / v,  a_lat = v^2 sin(beta) / l_r + v d beta/dt.
+
+With constant steering the second term vanishes and kappa is the steady-state
+``sin(beta) / l_r`` of :attr:`taec.params.VehicleParams.max_curvature_per_m`.
+``curvature="yaw"`` keeps only the first term (see :func:`lateral_accel`).
+
+States are (x [m], y [m], heading [rad], v [m/s]) in the ego frame of the first state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from taec.kinematics import Bicycle, rollout_np
+from taec.library import Skills
+from taec.params import VehicleParams
+from taec.vae import SkillVAE
+
+__all__ = [
+    "ReferenceSet",
+    "lateral_accel",
+    "reference_set",
+    "reference_manoeuvres",
+    "end_states_of_library",
+    "latent_samples",
+    "decoder_skills",
+    "decoder_end_states",
+    "max_lateral_accel",
+    "covered_mask",
+    "coverage",
+]
+
+_EPS = 1e-9
+
+Curvature = Literal["course", "yaw"]
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    """Wrap angles to (-pi, pi] (as :mod:`taec.library` does)."""
+    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+
+def _symmetric_grid(limit: float, count: int) -> np.ndarray:
+    """``linspace(-limit, limit, count)``; a single value is the centre, 0."""
+    if count < 1:
+        raise ValueError(f"grid count must be >= 1, got {count}")
+    if count == 1:
+        return np.zeros(1)
+    return np.linspace(-limit, limit, count)
+
+
+def lateral_accel(
+    v: np.ndarray,
+    steer: np.ndarray,
+    steer_rate: np.ndarray,
+    vehicle: VehicleParams,
+    curvature: Curvature = "course",
+) -> np.ndarray:
+    """Signed lateral acceleration v^2 kappa [m/s^2] of the bicycle's centre of gravity.
+
+    Args:
+        v: speed [m/s].
+        steer: front-wheel steering delta [rad].
+        steer_rate: d delta / dt [rad/s].
+        vehicle: l_r and L.
+        curvature: ``"course"`` (default, as :mod:`taec.compose` checks the library):
+            kappa = d(heading + beta)/ds, so a_lat = v^2 sin(beta)/l_r + v d beta/dt;
+            ``"yaw"``: kappa = sin(beta)/l_r only (the steady-state curvature).
+
+    Returns:
+        The broadcast shape of the inputs.
+    """
+    r = vehicle.cg_to_rear_m / vehicle.length_m
+    tan_d = np.tan(steer)
+    beta = np.arctan(r * tan_d)
+    out = np.asarray(v) ** 2 * np.sin(beta) / vehicle.cg_to_rear_m
+    if curvature == "yaw":
+        return out
+    if curvature != "course":
+        raise ValueError(f"curvature must be 'course' or 'yaw', got {curvature!r}")
+    # d beta / d delta = r sec^2(delta) / (1 + r^2 tan^2(delta)).
+    dbeta = r * (1.0 + tan_d**2) / (1.0 + (r * tan_d) ** 2) * steer_rate
+    return out + np.asarray(v) * dbeta
+
+
+@dataclass(frozen=True)
+class ReferenceSet:
+    """The kept reference manoeuvres; per-manoeuvre arrays have ``N`` rows."""
+
+    steer0: np.ndarray
+    """(N,) steering at t = 0 [rad]."""
+    steer_end: np.ndarray
+    """(N,) steering at t = T dt [rad] (the line's end; the last control is at (T-1) dt)."""
+    accel: np.ndarray
+    """(N,) constant acceleration [m/s^2]."""
+    controls: np.ndarray
+    """(N, T, 2) (acceleration [m/s^2], steering [rad]) at t = k dt, k = 0..T-1."""
+    states: np.ndarray
+    """(N, T + 1, 4) integrated states, float64."""
+    candidates: int
+    """Grid size before filtering."""
+    dropped: dict[str, int]
+    """Candidates dropped per reason (speed first, then lateral acceleration)."""
+
+    @property
+    def end(self) -> np.ndarray:
+        """(N, 4) end states (x [m], y [m], heading [rad], v [m/s]), heading wrapped."""
+        e = self.states[:, -1].copy()
+        e[:, 2] = _wrap(e[:, 2])
+        return e
+
+    @property
+    def n(self) -> int:
+        """Number of kept manoeuvres."""
+        return int(self.accel.shape[0])
+
+
+def reference_set(
+    vehicle: VehicleParams,
+    v0: float,
+    horizon: int,
+    n_steer: int,
+    n_rate: int,
+    n_accel: int,
+    curvature: Curvature = "course",
+) -> ReferenceSet:
+    """Smooth feasible manoeuvres of ``horizon`` steps from (0, 0, 0, v0).
+
+    Candidates are the full grid of delta(0) in ``linspace(-d_max, d_max, n_steer)``,
+    delta(T dt) in ``linspace(-d_max, d_max, n_rate)`` (so the steering rate is
+    (delta(T dt) - delta(0)) / (T dt)) and a in ``linspace(-a_max, a_max, n_accel)``; a
+    grid of count 1 is {0}. Steering is linear, so |delta| <= d_max on the whole window
+    by construction; |a| <= a_max likewise. Kept are those whose speed stays in
+    [v_min, v_max] (dropped, not clipped; the bicycle's speed clip never fires) and whose
+    |lateral acceleration| (:func:`lateral_accel`) is <= ``lat_accel_max_mps2`` at
+    every t = k dt, k = 0..T, as :mod:`taec.compose` checks the library at its states.
+
+    Args:
+        vehicle: limits and geometry.
+        v0: initial speed [m/s], within the speed range.
+        horizon: T [steps] of ``vehicle.dt_s``.
+        n_steer, n_rate, n_accel: grid counts (see above).
+        curvature: the lateral-acceleration definition, see :func:`lateral_accel`.
+
+    Returns:
+        A :class:`ReferenceSet`, in grid order (delta0, delta_end, a).
+    """
+    if horizon < 1:
+        raise ValueError(f"horizon must be >= 1 step, got {horizon}")
+    if not vehicle.speed_min_mps - _EPS <= v0 <= vehicle.speed_max_mps + _EPS:
+        raise ValueError(
+            f"v0 = {v0} m/s is outside [{vehicle.speed_min_mps}, {vehicle.speed_max_mps}]"
+        )
+    dt = vehicle.dt_s
+    d0, d1, acc = np.meshgrid(
+        _symmetric_grid(vehicle.steer_max_rad, n_steer),
+        _symmetric_grid(vehicle.steer_max_rad, n_rate),
+        _symmetric_grid(vehicle.accel_max_mps2, n_accel),
+        indexing="ij",
+    )
+    d0, d1, acc = d0.ravel(), d1.ravel(), acc.ravel()
+    candidates = d0.size
+    # Speed is linear in t: its extremes are at the ends.
+    v_end = v0 + acc * horizon * dt
+    speed_ok = (v_end >= vehicle.speed_min_mps - _EPS) & (v_end <= vehicle.speed_max_mps + _EPS)
+    rate = (d1 - d0) / (horizon * dt)  # [rad/s]
+    t = np.arange(horizon + 1) * dt  # (T + 1,)
+    steer = d0[:, None] + rate[:, None] * t  # (n, T + 1)
+    v = v0 + acc[:, None] * t
+    a_lat = lateral_accel(v, steer, rate[:, None], vehicle, curvature)
+    lat_ok = np.max(np.abs(a_lat), axis=1) <= vehicle.lat_accel_max_mps2 + _EPS
+    keep = speed_ok & lat_ok
+    controls = np.stack(
+        [np.broadcast_to(acc[keep, None], (int(keep.sum()), horizon)), steer[keep, :horizon]],
+        axis=-1,
+    )
+    state0 = np.zeros((controls.shape[0], 4))
+    state0[:, 3] = v0
+    states = rollout_np(state0, controls, Bicycle.from_params(vehicle))
+    return ReferenceSet(
+        steer0=d0[keep],
+        steer_end=d1[keep],
+        accel=acc[keep],
+        controls=controls,
+        states=states,
+        candidates=candidates,
+        dropped={
+            "speed_range": int((~speed_ok).sum()),
+            "lateral_accel": int((speed_ok & ~lat_ok).sum()),
+        },
+    )
+
+
+def reference_manoeuvres(
+    vehicle: VehicleParams,
+    v0: float,
+    horizon: int,
+    n_steer: int,
+    n_rate: int,
+    n_accel: int,
+    curvature: Curvature = "course",
+) -> np.ndarray:
+    """End states ``(N, 4)`` (x [m], y [m], heading [rad], v [m/s]) of :func:`reference_set`."""
+    return reference_set(vehicle, v0, horizon, n_steer, n_rate, n_accel, curvature).end
+
+
+def end_states_of_library(
+    skills: Skills, v0s: list[float] | tuple[float, ...], window_mps: float = 0.5
+) -> dict[float, np.ndarray]:
+    """Library end states grouped by initial speed.
+
+    Skills are windows cut from raw trajectories, so their initial speeds are continuous;
+    a skill belongs to the group of ``v0`` when |v_skill(0) - v0| <= ``window_mps`` (a
+    skill can belong to two groups if they are closer than 2 windows). The default 0.5
+    m/s equals the speed tolerance of :func:`coverage`; over a 1-s skill such an offset
+    moves the end by up to about 0.5 m at equal acceleration, which a slightly different
+    acceleration in the library compensates.
+
+    Returns:
+        ``{v0: (n_v0, 4)}`` end states (x [m], y [m], heading [rad], v [m/s]).
+    """
+    end = np.stack(
+        [skills.x[:, -1], skills.y[:, -1], _wrap(skills.heading[:, -1]), skills.v[:, -1]], 1
+    )
+    start = skills.v[:, 0]
+    return {float(v0): end[np.abs(start - v0) <= window_mps + _EPS] for v0 in v0s}
+
+
+def latent_samples(
+    latent_dim: int,
+    latent_box: float,
+    n: int,
+    seed: int = 0,
+    grid_per_dim: int | None = None,
+) -> np.ndarray:
+    """Latents ``(M, d)`` over the RL's latent box [-latent_box, latent_box]^d.
+
+    The SAC action in [-1, 1]^d times ``latent_box`` is the z the decoder sees
+    (:class:`taec.methods.skill_env.LatentSkillWrapper`). With ``grid_per_dim`` the
+    latents are the full grid of that many values per dimension (M = k^d, corners
+    included); otherwise ``n`` uniform samples from a seeded generator.
+    """
+    if grid_per_dim is not None:
+        axis = _symmetric_grid(latent_box, grid_per_dim)
+        mesh = np.meshgrid(*([axis] * latent_dim), indexing="ij")
+        return np.stack([m.ravel() for m in mesh], axis=1)
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-latent_box, latent_box, size=(n, latent_dim))
+
+
+def decoder_skills(
+    model: SkillVAE,
+    vehicle: VehicleParams,
+    v0: float,
+    latents: np.ndarray,
+    batch_size: int = 16384,
+    progress: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The decoder's skills for ``latents (M, d)`` at initial speed ``v0`` [m/s].
+
+    The decoder's controls (:meth:`SkillVAE.decode`) are integrated again in float64 by
+    :func:`rollout_np` with the bicycle of ``vehicle``, the same integrator as the
+    reference set. Decoded accelerations are inside the speed-feasible range by
+    construction, so no clip fires.
+
+    Returns:
+        ``(controls (M, T, 2), states (M, T + 1, 4))``, float64, heading not wrapped.
+    """
+    bike = Bicycle.from_params(vehicle)
+    t = model.config.horizon
+    m = latents.shape[0]
+    controls = np.empty((m, t, 2))
+    states = np.empty((m, t + 1, 4))
+    bar = tqdm(total=m, desc=f"decode v0={v0:g}", unit="skill", disable=not progress)
+    for a in range(0, m, batch_size):
+        z = torch.as_tensor(latents[a : a + batch_size], dtype=torch.float32)
+        u, _ = model.decode(z, torch.full((z.shape[0],), float(v0)))
+        state0 = np.zeros((z.shape[0], 4))
+        state0[:, 3] = v0
+        controls[a : a + z.shape[0]] = u.cpu().numpy()
+        states[a : a + z.shape[0]] = rollout_np(state0, controls[a : a + z.shape[0]], bike)
+        bar.update(z.shape[0])
+    bar.close()
+    return controls, states
+
+
+def decoder_end_states(
+    model: SkillVAE,
+    vehicle: VehicleParams,
+    v0: float,
+    latents: np.ndarray,
+    batch_size: int = 16384,
+    progress: bool = False,
+) -> np.ndarray:
+    """End states ``(M, 4)`` of :func:`decoder_skills`, heading wrapped to (-pi, pi]."""
+    end = decoder_skills(model, vehicle, v0, latents, batch_size, progress)[1][:, -1].copy()
+    end[:, 2] = _wrap(end[:, 2])
+    return end
+
+
+def max_lateral_accel(
+    controls: np.ndarray,
+    states: np.ndarray,
+    vehicle: VehicleParams,
+    curvature: Curvature = "course",
+) -> np.ndarray:
+    """Largest |lateral acceleration| [m/s^2] of each skill, ``(M,)``.
+
+    Evaluated at the applied controls, k = 0..T-1: :func:`lateral_accel` of the speed
+    v_k, the steering delta_k and the steering rate (delta_{k+1} - delta_k) / dt (the
+    last step repeats the previous rate; 0 when T = 1).
+
+    Args:
+        controls: ``(M, T, 2)`` (acceleration [m/s^2], steering [rad]).
+        states: ``(M, T + 1, 4)``.
+    """
+    steer = controls[..., 1]
+    rate = np.zeros_like(steer)
+    if steer.shape[1] > 1:
+        rate[:, :-1] = np.diff(steer, axis=1) / vehicle.dt_s
+        rate[:, -1] = rate[:, -2]
+    a_lat = lateral_accel(states[:, :-1, 3], steer, rate, vehicle, curvature)
+    return np.max(np.abs(a_lat), axis=1)
+
+
+def covered_mask(
+    targets: np.ndarray,
+    points: np.ndarray,
+    tol_xy_m: float = 0.5,
+    tol_heading_rad: float = math.radians(5.0),
+    tol_v_mps: float = 0.5,
+    max_pairs: int = 2_000_000,
+) -> np.ndarray:
+    """Which targets have a point within tolerance: ``(N,)`` bool.
+
+    A point (x, y, heading, v) covers a target when hypot(dx, dy) <= ``tol_xy_m``,
+    |wrap(d heading)| <= ``tol_heading_rad`` and |dv| <= ``tol_v_mps`` (all inclusive).
+
+    Hand-written grid hash, because the dependencies hold no KD-tree (no scipy or
+    sklearn): points are hashed into cells of the tolerance size in x, y, v, and of
+    2 pi / floor(2 pi / tol) >= tol in heading (whole cells around the circle, so
+    heading neighbours wrap). Any covering point lies in one of the 3^4 cells around
+    the target's own; each neighbour cell is looked up by binary search in the sorted
+    cell keys, only for targets not yet covered, and candidate pairs are checked
+    exactly in chunks of at most ``max_pairs``.
+
+    Args:
+        targets: ``(N, 4)`` states.
+        points: ``(M, 4)`` states.
+        tol_xy_m, tol_heading_rad, tol_v_mps: tolerances, each > 0.
+        max_pairs: candidate pairs per chunk (bounds memory).
+    """
+    targets = np.asarray(targets, dtype=np.float64).reshape(-1, 4)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 4)
+    if min(tol_xy_m, tol_heading_rad, tol_v_mps) <= 0:
+        raise ValueError("tolerances must be > 0")
+    n = targets.shape[0]
+    covered = np.zeros(n, dtype=bool)
+    if n == 0 or points.shape[0] == 0:
+        return covered
+
+    n_h = max(1, int(math.floor(2.0 * math.pi / tol_heading_rad)))
+    w_h = 2.0 * math.pi / n_h
+    lo = np.minimum(targets.min(axis=0), points.min(axis=0))
+    size = np.array([tol_xy_m, tol_xy_m, 1.0, tol_v_mps])
+
+    def cells(s: np.ndarray) -> np.ndarray:
+        c = np.floor((s - lo) / size).astype(np.int64)
+        c[:, 2] = np.floor(np.mod(s[:, 2] + np.pi, 2.0 * np.pi) / w_h).astype(np.int64) % n_h
+        return c  # (n, 4); x, y, v from 0; heading in [0, n_h)
+
+    ct, cp = cells(targets), cells(points)
+    # Mixed radix with one spare cell each side in x, y, v (offsets of -1 stay >= 0).
+    span = np.maximum(ct.max(axis=0), cp.max(axis=0)) + 3
+    span[2] = n_h
+    if float(np.prod(span.astype(np.float64))) >= 2.0**62:
+        raise ValueError("state range too large for the cell hash; raise the tolerances")
+
+    def pack(c: np.ndarray) -> np.ndarray:
+        return (((c[:, 0] + 1) * span[1] + (c[:, 1] + 1)) * span[2] + c[:, 2]) * span[3] + (
+            c[:, 3] + 1
+        )
+
+    order = np.argsort(pack(cp), kind="stable")
+    keys = pack(cp)[order]
+    sorted_pts = points[order]
+
+    hs = sorted({(k % n_h) for k in (0, -1, 1)}, key=lambda k: (k != 0, k))
+    offsets = [
+        (dx, dy, dh, dv) for dx in (0, -1, 1) for dy in (0, -1, 1) for dh in hs for dv in (0, -1, 1)
+    ]  # the target's own cell first: most covered targets stop there
+    for dx, dy, dh, dv in offsets:
+        todo = np.flatnonzero(~covered)
+        if todo.size == 0:
+            break
+        c = ct[todo].copy()
+        c[:, 0] += dx
+        c[:, 1] += dy
+        c[:, 2] = (c[:, 2] + dh) % n_h
+        c[:, 3] += dv
+        k = pack(c)
+        first = np.searchsorted(keys, k, side="left")
+        count = np.searchsorted(keys, k, side="right") - first
+        has = count > 0
+        todo, first, count = todo[has], first[has], count[has]
+        # Chunks of targets whose candidate pairs fit in max_pairs (one target at least).
+        ends = np.cumsum(count)
+        a = 0
+        while a < todo.size:
+            base = ends[a - 1] if a else 0
+            b = max(a + 1, int(np.searchsorted(ends, base + max_pairs, side="right")))
+            cnt = count[a:b]
+            rep = np.repeat(np.arange(a, b), cnt)
+            within = np.arange(rep.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+            p = sorted_pts[first[rep] + within]
+            t = targets[todo[rep]]
+            ok = (
+                ((p[:, 0] - t[:, 0]) ** 2 + (p[:, 1] - t[:, 1]) ** 2 <= tol_xy_m**2)
+                & (np.abs(_wrap(p[:, 2] - t[:, 2])) <= tol_heading_rad)
+                & (np.abs(p[:, 3] - t[:, 3]) <= tol_v_mps)
+            )
+            covered[todo[np.unique(rep[ok])]] = True
+            a = b
+    return covered
+
+
+def coverage(
+    targets: np.ndarray,
+    points: np.ndarray,
+    tol_xy_m: float = 0.5,
+    tol_heading_rad: float = math.radians(5.0),
+    tol_v_mps: float = 0.5,
+) -> float:
+    """Fraction of ``targets (N, 4)`` covered by ``points (M, 4)`` (see :func:`covered_mask`).
+
+    Returns NaN when there are no targets, 0.0 when there are no points.
+    """
+    if np.asarray(targets).reshape(-1, 4).shape[0] == 0:
+        return float("nan")
+    return float(covered_mask(targets, points, tol_xy_m, tol_heading_rad, tol_v_mps).mean())
