@@ -342,12 +342,9 @@ class TrafficRules:
     ego_route: tuple[LaneIndex, ...] = ()
     conflicts: dict[LaneIndex, list[Conflict]] = field(default_factory=dict)
     _snap: _Snapshot | None = None
-    why: dict[int, tuple[str, int, LaneIndex | None]] = field(default_factory=dict)
     held: dict[Any, bool] = field(default_factory=dict)
     """Per vehicle (the object: no id reuse), whether its latest :meth:`acceleration`
     held it at a crossing; vehicles that left the road are dropped at ``begin_act``."""
-    """Per snapshot row, why its last :meth:`crossing_stop` said stop: (rule, blocking
-    row, blocking lane); for diagnosis and the viewer."""
 
     lanes: dict[LaneIndex, AbstractLane] = field(default_factory=dict)
 
@@ -375,7 +372,6 @@ class TrafficRules:
             index={id(v): k for k, v in enumerate(allv)},
         )
         self._snap = snap
-        self.why = {}
         present = set(allv)
         self.held = {v: h for v, h in self.held.items() if v in present}
         for k, v in enumerate(vs):
@@ -588,7 +584,6 @@ class TrafficRules:
         v = float(snap.speed[row])
         half = 0.5 * float(snap.length[row])
         zones = [z for z in self._zones(path) if z[1] + half + 1.0 > 0.0]
-        self.why.pop(row, None)
         if not zones:
             return None
         # the crossing: the first zone still ahead and those that follow it closely
@@ -621,7 +616,6 @@ class TrafficRules:
                 if (d_last + other_half + half + 1.0) / max(vk, 0.1) < my_soonest:
                     continue  # it will be through the zone before this car gets there
                 if d_first <= vk * vk / (2.0 * COMMIT_DECEL_MPS2) + 1.0:
-                    self.why[row] = ("committed", k, c.other)
                     return stop  # a committed car that has not cleared the zone
                 prio = self.priority(c.other, self.lanes[c.other])
                 eta_k = d_first / max(vk, 0.1)
@@ -630,14 +624,12 @@ class TrafficRules:
                     and (self._arrival(d_first, vk), k) < (self._arrival(first, v), row)
                 ):
                     if eta_k < my_clear + (self.gap_s if gap_s is None else gap_s):
-                        self.why[row] = ("priority", k, c.other)
                         return stop
         # no gridlock: do not enter while the car ahead stands in or just past the crossing
         if lead is not None:
             k, d = lead
             exit_ = max(z[1] for z in crossing) + float(snap.length[k]) + 2.0
             if d < exit_ + half and snap.speed[k] < 2.0 and d > entry:
-                self.why[row] = ("gridlock", k, None)
                 return stop
         return None
 
