@@ -39,9 +39,12 @@ stages:
       - taec/plots.py
       - taec/compose.py
       - taec/io.py
+      - taec/diversity.py
+      - taec/kinematics.py
     params:
       - library
-      - vehicle.speed_max_mps
+      - vehicle
+      - diversity
     outs:
       - data/library/T${item.horizon}/skills.parquet:
           persist: true
@@ -60,6 +63,8 @@ stages:
           persist: true
       - data/library/T${item.horizon}/fig3c_occupancy.png:
           persist: true
+      - data/library/T${item.horizon}/fig_diversity.png:
+          persist: true
 
   vae:
     matrix:
@@ -75,10 +80,14 @@ stages:
       - taec/kinematics.py
       - taec/library.py
       - taec/io.py
+      - taec/diversity.py
+      - taec/plots.py
     params:
       - seed
       - vehicle
       - vae
+      - diversity
+      - methods.latent_box
     outs:
       - data/vae/T${item.horizon}_z${item.latent}/model.pt:
           persist: true
@@ -95,6 +104,8 @@ stages:
       - data/vae/T${item.horizon}_z${item.latent}/fig_reconstructions.png:
           persist: true
       - data/vae/T${item.horizon}_z${item.latent}/fig9_latent.png:
+          persist: true
+      - data/vae/T${item.horizon}_z${item.latent}/fig_diversity.png:
           persist: true
 
   scenario:

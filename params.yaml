@@ -26,9 +26,13 @@ lattice:
 speed_profile:
   horizon_s: 4.0                                   # T_h [s] = 40 steps
   v0_mps: {min: 0.0, max: 15.0, count: 7}          # 2.5 m/s steps
-  a0_mps2: {min: -2.0, max: 2.0, count: 3}
+  a0_mps2: {min: -5.0, max: 5.0, count: 5}
   v_end_mps: {min: 0.0, max: 15.0, count: 7}
-  settle_times_s: null   # null: v_end at horizon_s (the paper's one cubic)
+  # Skill diversity (issue 14, docs/measured/diversity): cubics that settle at 1, 2 or 4 s,
+  # and constant-acceleration ramps (a documented deviation from the paper's cubics:
+  # hard braking / accelerating for a whole second). null / null: the paper's one cubic.
+  settle_times_s: [1.0, 2.0, 4.0]   # the cubic reaches v_end here, then holds it [s]
+  ramp_accels_mps2: [-5.0, -4.0, -3.0, -2.0, 2.0, 3.0, 4.0, 5.0]  # v0 + a t, held at v_end
   min_path_fraction: 0.5  # a trajectory drives at least half of its path
 
 # Slicing (window T, stride max(1, T/2)) and the 5-D lookup-table filter.
@@ -40,6 +44,19 @@ library:
     heading_deg: 2.0
     v_mps: 0.5
     arc_m: 0.5
+
+# Skill diversity (issue 14): the library and vae stages report which share of the smooth
+# feasible 1-skill manoeuvres (steering linear in time, constant acceleration, within the
+# vehicle limits above) their skills reach, in metrics.json and fig_diversity.png.
+diversity:
+  v0_mps: [2.0, 5.0, 8.0, 12.0]  # initial speeds of the reference sets [m/s]
+  steer_grid: 61         # steering values at the start and at the end, each
+  accel_grid: 41         # constant accelerations in [-accel_max, accel_max]
+  decoder_samples: 100000  # uniform latents over the RL box per v0 (vae stage)
+  library_window_mps: 0.5  # library skills starting within this of v0 [m/s]
+  tol_xy_m: 0.5          # covered: an end state within 0.5 m,
+  tol_heading_deg: 5.0   # 5 deg
+  tol_v_mps: 0.5         # and 0.5 m/s
 
 # Skill VAE (Sec. III-B): LSTM encoder -> Gaussian z; autoregressive LSTM decoder -> T
 # controls integrated by highway-env's bicycle. One model per horizon x latent size.

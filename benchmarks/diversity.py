@@ -15,13 +15,10 @@ and 0.5 m/s (:func:`taec.diversity.coverage`). Writes ``diversity.json`` and a F
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
-import numpy as np
 import pandas as pd
 import torch
 
@@ -30,47 +27,10 @@ from taec.io import write_json
 from taec.kinematics import Bicycle
 from taec.library import skills_from_frame
 from taec.params import load_params_or_exit
-from taec.plots import plt, save_figure, subsample
+from taec.plots import plot_diversity
 from taec.vae import SkillVAE
 
 REPO = Path(__file__).resolve().parents[1]
-V0S = (2.0, 5.0, 8.0, 12.0)  # [m/s]
-TOL = {"tol_xy_m": 0.5, "tol_heading_rad": math.radians(5.0), "tol_v_mps": 0.5}
-
-
-def _plot(
-    rows: list[dict[str, Any]], sets: dict[float, dict[str, np.ndarray]], final: Path
-) -> None:
-    """One panel per v0: end heading [deg] against end lateral offset y [m]."""
-    fig, axes = plt.subplots(1, len(sets), figsize=(4.2 * len(sets), 4.2), sharey=True)
-    for ax, row, (v0, s) in zip(np.atleast_1d(axes), rows, sets.items(), strict=True):
-        for name, colour, size, alpha, label in (
-            ("reference", "0.8", 4, 1.0, f"reference ({row['reference']})"),
-            ("decoder", "tab:red", 2, 0.3, f"decoder ({row['decoder_samples']})"),
-            ("library", "tab:blue", 3, 0.6, f"library ({row['library_skills']})"),
-        ):
-            pts = s[name]
-            idx = subsample(pts.shape[0], 6000)
-            ax.scatter(
-                pts[idx, 1],
-                np.rad2deg(pts[idx, 2]),
-                s=size,
-                c=colour,
-                alpha=alpha,
-                lw=0,
-                label=label,
-                rasterized=True,
-            )
-        ax.set_title(
-            f"v0 = {v0:g} m/s: library {row['library_covers_reference']:.0%}, "
-            f"decoder {row['decoder_covers_reference']:.0%}",
-            fontsize=9,
-        )
-        ax.set_xlabel("end lateral offset y [m]")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, markerscale=3, loc="upper left")
-    np.atleast_1d(axes)[0].set_ylabel("end heading [deg]")
-    save_figure(fig, final)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -81,10 +41,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--horizon", default=10, type=int, help="skill horizon T [steps]")
     ap.add_argument("--latent", default=5, type=int, help="latent size of the VAE")
     ap.add_argument("--out", default=str(REPO / "benchmarks/out/diversity"), type=Path)
-    ap.add_argument("--steer-grid", default=61, type=int, help="values of delta(0), delta(T dt)")
-    ap.add_argument("--accel-grid", default=41, type=int, help="values of the acceleration")
-    ap.add_argument("--decoder-samples", default=100_000, type=int, help="uniform z per v0")
-    ap.add_argument("--window", default=0.5, type=float, help="library |v0 - v0_skill| [m/s]")
+    # Defaults: params.yaml's `diversity` block, as the library and vae stages use it.
+    ap.add_argument("--steer-grid", type=int, help="values of delta(0), delta(T dt)")
+    ap.add_argument("--accel-grid", type=int, help="values of the acceleration")
+    ap.add_argument("--decoder-samples", type=int, help="uniform z per v0")
+    ap.add_argument("--window", type=float, help="library |v0 - v0_skill| [m/s]")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     params = load_params_or_exit(args.params)
@@ -115,42 +76,25 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 1
     box = params.methods.latent_box
-    latents = diversity.latent_samples(d, box, args.decoder_samples, seed=params.seed)
-    library = diversity.end_states_of_library(skills, V0S, args.window)
-
-    rows: list[dict[str, Any]] = []
-    sets: dict[float, dict[str, np.ndarray]] = {}
+    div = params.diversity.model_copy(
+        update={
+            k: v
+            for k, v in (
+                ("steer_grid", args.steer_grid),
+                ("accel_grid", args.accel_grid),
+                ("decoder_samples", args.decoder_samples),
+                ("library_window_mps", args.window),
+            )
+            if v is not None
+        }
+    )
     t0 = time.perf_counter()
-    for v0 in V0S:
-        ref = diversity.reference_set(veh, v0, t, args.steer_grid, args.steer_grid, args.accel_grid)
-        controls, states = diversity.decoder_skills(model, veh, v0, latents, progress=True)
-        dec = states[:, -1].copy()
-        dec[:, 2] = np.pi - np.mod(np.pi - dec[:, 2], 2.0 * np.pi)  # wrap to (-pi, pi]
-        lat_ok = diversity.max_lateral_accel(controls, states, veh) <= veh.lat_accel_max_mps2 + 1e-9
-        lib = library[v0]
-        rows.append(
-            {
-                "v0_mps": v0,
-                "reference": ref.n,
-                "reference_candidates": ref.candidates,
-                "reference_dropped": ref.dropped,
-                "library_skills": int(lib.shape[0]),
-                "decoder_samples": int(dec.shape[0]),
-                "decoder_over_lat_accel": float(1.0 - lat_ok.mean()),
-                "library_covers_reference": diversity.coverage(ref.end, lib, **TOL),
-                "decoder_covers_reference": diversity.coverage(ref.end, dec, **TOL),
-                "decoder_within_lat_accel_covers_reference": diversity.coverage(
-                    ref.end, dec[lat_ok], **TOL
-                ),
-                "decoder_covers_library": diversity.coverage(lib, dec, **TOL),
-            }
-        )
-        sets[v0] = {"reference": ref.end, "library": lib, "decoder": dec}
+    rows, sets = diversity.diversity_rows(veh, div, skills, model, box, params.seed, progress=True)
     seconds = time.perf_counter() - t0
 
     print(
         f"skill diversity, T = {t} ({t * veh.dt_s:g} s), VAE z = {d}, latent box ±{box:g};"
-        f" tolerance 0.5 m, 5 deg, 0.5 m/s"
+        f" tolerance {div.tol_xy_m:g} m, {div.tol_heading_deg:g} deg, {div.tol_v_mps:g} m/s"
     )
     head = (
         f"{'v0 [m/s]':>8}  {'reference':>9}  {'library':>7}  {'lib->ref':>8}  "
@@ -178,17 +122,21 @@ def main(argv: list[str] | None = None) -> int:
             "horizon": t,
             "latent_dim": d,
             "latent_box": box,
-            "latent_sampling": f"uniform, {args.decoder_samples} per v0, seed {params.seed}",
-            "library_v0_window_mps": args.window,
-            "reference_grid": {"steer": args.steer_grid, "accel": args.accel_grid},
+            "latent_sampling": f"uniform, {div.decoder_samples} per v0, seed {params.seed}",
+            "library_v0_window_mps": div.library_window_mps,
+            "reference_grid": {"steer": div.steer_grid, "accel": div.accel_grid},
             "lateral_accel_definition": "course (v^2 d(heading + beta)/ds), as taec.compose",
-            "tolerance": {"xy_m": 0.5, "heading_deg": 5.0, "v_mps": 0.5},
+            "tolerance": {
+                "xy_m": div.tol_xy_m,
+                "heading_deg": div.tol_heading_deg,
+                "v_mps": div.tol_v_mps,
+            },
             "seconds": round(seconds, 1),
             "rows": rows,
         },
         args.out / "diversity.json",
     )
-    _plot(rows, sets, args.out / "fig_diversity.png")
+    plot_diversity(rows, sets, t, args.out / "fig_diversity.png")
     print(
         f"wrote {args.out / 'diversity.json'} and {args.out / 'fig_diversity.png'}"
         f" ({seconds:.0f} s)"

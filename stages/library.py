@@ -2,7 +2,9 @@
 
 Writes ``data/library/T{T}/``: ``skills.parquet`` (skill_id, step, t, x, y, heading, v,
 s, source_traj, source_step), ``metrics.json``, ``endpoints.csv`` (a dvc plot) and the
-Fig. 3 PNGs (``fig3a_paths.png``, ``fig3b_speed.png``, ``fig3c_occupancy.png``).
+Fig. 3 PNGs (``fig3a_paths.png``, ``fig3b_speed.png``, ``fig3c_occupancy.png``) and the
+diversity check (``fig_diversity.png``; ``metrics.json["diversity"]``: the share of the
+smooth feasible manoeuvres the library covers at each v0, :mod:`taec.diversity`).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from taec import plots
+from taec import diversity, plots
 from taec.compose import raw_from_frame
 from taec.io import staged_dir, write_csv, write_json, write_parquet
 from taec.library import build_library, skills_to_frame
@@ -39,10 +41,18 @@ def main(argv: list[str] | None = None) -> int:
     horizon = args.horizon
     v_max = params.vehicle.speed_max_mps
 
-    bar = tqdm(total=5, desc=f"library T={horizon}", unit="step")
+    bar = tqdm(total=6, desc=f"library T={horizon}", unit="step")
     raw = raw_from_frame(pd.read_parquet(args.raw))
     bar.update()
     windows, kept, metrics = build_library(raw, horizon, params.library.bins)
+    bar.update()
+    div_rows, div_sets = diversity.diversity_rows(params.vehicle, params.diversity, kept)
+    metrics["diversity"] = {
+        "tolerance": params.diversity.model_dump(
+            include={"tol_xy_m", "tol_heading_deg", "tol_v_mps"}
+        ),
+        **diversity.rows_by_v0(div_rows),
+    }
     bar.update()
     with staged_dir(out) as tmp:
         write_parquet(skills_to_frame(kept), tmp / "skills.parquet")
@@ -78,11 +88,14 @@ def main(argv: list[str] | None = None) -> int:
             horizon,
             tmp / "fig3c_occupancy.png",
         )
+        plots.plot_diversity(div_rows, div_sets, horizon, tmp / "fig_diversity.png")
         bar.update()
     bar.close()
     print(
         f"library T={horizon}: {metrics['sliced']} windows -> {metrics['kept']} skills "
-        f"({metrics['occupancy']['keys']} keys) -> {out}"
+        f"({metrics['occupancy']['keys']} keys); covers "
+        + ", ".join(f"{r['library_covers_reference']:.1%}" for r in div_rows)
+        + f" of the reference at v0 = {params.diversity.v0_mps} m/s -> {out}"
     )
     return 0
 

@@ -2,9 +2,11 @@
 
 Writes ``model.pt`` (weights and config; load with ``SkillVAE.load``), ``metrics.json``
 (validation ADE/FDE [m], heading [rad] and speed [m/s] errors, KL), ``curves.csv``
-(per-epoch training curves, a dvc plot), ``timing.json``, ``fig_reconstructions.png``
-and ``fig9_latent.png``. An interrupted run resumes from
-``data/checkpoints/vae/T{T}_z{z}.pt``.
+(per-epoch training curves, a dvc plot), ``timing.json``, ``fig_reconstructions.png``,
+``fig9_latent.png`` and the diversity check (``fig_diversity.png``;
+``metrics.json["diversity"]``: the shares of the smooth feasible manoeuvres and of the
+library that the decoder covers over the RL's latent box, :mod:`taec.diversity`). An
+interrupted run resumes from ``data/checkpoints/vae/T{T}_z{z}.pt``.
 """
 
 from __future__ import annotations
@@ -15,9 +17,11 @@ from pathlib import Path
 
 import pandas as pd
 
+from taec import diversity
 from taec.io import staged_dir, write_csv, write_json
 from taec.library import skills_from_frame
 from taec.params import load_params_or_exit
+from taec.plots import plot_diversity
 from taec.vae import VaeConfig
 from taec.vae_plots import plot_latent_map, plot_reconstructions
 from taec.vae_train import train_vae
@@ -55,6 +59,22 @@ def main(argv: list[str] | None = None) -> int:
     if result.resumed_from_epoch:
         print(f"vae {name}: resumed from the checkpoint at epoch {result.resumed_from_epoch}")
     train_s = time.perf_counter() - t0
+    div_rows, div_sets = diversity.diversity_rows(
+        params.vehicle,
+        params.diversity,
+        skills,
+        result.model.cpu(),
+        params.methods.latent_box,
+        params.seed,
+        progress=True,
+    )
+    result.metrics["diversity"] = {
+        "latent_box": params.methods.latent_box,
+        "tolerance": params.diversity.model_dump(
+            include={"tol_xy_m", "tol_heading_deg", "tol_v_mps"}
+        ),
+        **diversity.rows_by_v0(div_rows),
+    }
     with staged_dir(out) as tmp:
         result.model.save(tmp / "model.pt")
         write_json(result.metrics, tmp / "metrics.json")
@@ -69,12 +89,15 @@ def main(argv: list[str] | None = None) -> int:
         assert result.val_states is not None
         plot_reconstructions(result.model, result.val_states, tmp / "fig_reconstructions.png")
         plot_latent_map(result.model, tmp / "fig9_latent.png", seed=params.seed)
+        plot_diversity(div_rows, div_sets, t, tmp / "fig_diversity.png")
     ckpt.unlink(missing_ok=True)  # the outputs are final now
     m = result.metrics
     print(
         f"vae {name}: val ADE {m['val_ade_m']:.3f} m, FDE {m['val_fde_m']:.3f} m, "
         f"heading {m['val_heading_err_rad']:.4f} rad, speed {m['val_speed_err_mps']:.3f} "
-        f"m/s, {train_s:.0f} s on {m['device']} -> {out}"
+        f"m/s, {train_s:.0f} s on {m['device']}; decoder covers "
+        + ", ".join(f"{r['decoder_covers_reference']:.1%}" for r in div_rows)
+        + f" of the reference at v0 = {params.diversity.v0_mps} m/s -> {out}"
     )
     return 0
 

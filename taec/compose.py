@@ -13,7 +13,9 @@ Every converged path is paired with every feasible speed profile. A pair is kept
 
 Profiles are dropped before pairing if their speed leaves [v_min, v_max] or their
 |acceleration| exceeds a_max anywhere in the horizon (exact extrema, see
-:mod:`taec.speed_profile`).
+:mod:`taec.speed_profile`). Profiles are the cubics of every (v0, a0, v_end) per settle
+time, then, if ``speed_profile.ramp_accels_mps2`` is set, the constant-acceleration ramps
+of :func:`taec.speed_profile.ramp_grid`.
 """
 
 from __future__ import annotations
@@ -125,6 +127,21 @@ def generate_raw(params: Params, progress: bool = True) -> RawTrajectories:
     ]
     vmin, vmax, amax = (np.concatenate([b[i] for b in bounds]) for i in range(3))
     v0 = np.tile(v0, len(settles))
+    if sp.ramp_accels_mps2:
+        # Ramps (a documented deviation, see taec.speed_profile) after the cubics, so a
+        # library without them keeps its profile ids.
+        q_r, settle_r = speed_profile.ramp_grid(
+            sp.v0_mps.values(),
+            np.asarray(sp.ramp_accels_mps2, dtype=np.float64),
+            sp.v_end_mps.values(),
+            sp.horizon_s,
+        )
+        v_end_r = q_r[:, 0] + q_r[:, 1] * settle_r
+        q, settle = np.concatenate([q, q_r]), np.concatenate([settle, settle_r])
+        vmin = np.concatenate([vmin, np.minimum(q_r[:, 0], v_end_r)])
+        vmax = np.concatenate([vmax, np.maximum(q_r[:, 0], v_end_r)])
+        amax = np.concatenate([amax, np.abs(q_r[:, 1])])
+        v0 = np.concatenate([v0, q_r[:, 0]])
     speed_bad = (vmin < veh.speed_min_mps - _EPS) | (vmax > veh.speed_max_mps + _EPS)
     accel_bad = ~speed_bad & (amax > veh.accel_max_mps2 + _EPS)
     prof_ids = np.flatnonzero(~speed_bad & ~accel_bad)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -32,7 +32,7 @@ from tqdm import tqdm
 
 from taec.kinematics import Bicycle, rollout_np
 from taec.library import Skills
-from taec.params import VehicleParams
+from taec.params import DiversityParams, VehicleParams
 from taec.vae import SkillVAE
 
 __all__ = [
@@ -47,6 +47,8 @@ __all__ = [
     "max_lateral_accel",
     "covered_mask",
     "coverage",
+    "diversity_rows",
+    "rows_by_v0",
 ]
 
 _EPS = 1e-9
@@ -457,3 +459,79 @@ def coverage(
     if np.asarray(targets).reshape(-1, 4).shape[0] == 0:
         return float("nan")
     return float(covered_mask(targets, points, tol_xy_m, tol_heading_rad, tol_v_mps).mean())
+
+
+def diversity_rows(
+    vehicle: VehicleParams,
+    div: DiversityParams,
+    skills: Skills,
+    model: SkillVAE | None = None,
+    latent_box: float = 2.0,
+    seed: int = 0,
+    progress: bool = False,
+) -> tuple[list[dict[str, Any]], dict[float, dict[str, np.ndarray]]]:
+    """Coverage of the reference set by the library (and the decoder) at each v0.
+
+    For each ``div.v0_mps``: the reference set of ``skills.horizon`` steps
+    (:func:`reference_set`, ``div.steer_grid`` x ``div.steer_grid`` x ``div.accel_grid``),
+    the library's skills starting within ``div.library_window_mps`` of v0
+    (:func:`end_states_of_library`) and, with a ``model``, its skills at
+    ``div.decoder_samples`` uniform latents over [-latent_box, latent_box]^d
+    (:func:`latent_samples` with ``seed``). Coverage tolerances are ``div.tol_*``.
+
+    Returns:
+        ``(rows, sets)``: one dict per v0 with the counts and the shares
+        ``library_covers_reference`` and, with a model, ``decoder_covers_reference``,
+        ``decoder_covers_library``, ``decoder_over_lat_accel`` (share of decoded skills
+        over ``vehicle.lat_accel_max_mps2``) and
+        ``decoder_within_lat_accel_covers_reference``; and per v0 the end states
+        ``(n, 4)`` of ``"reference"``, ``"library"`` (and ``"decoder"``).
+    """
+    tol = {
+        "tol_xy_m": div.tol_xy_m,
+        "tol_heading_rad": math.radians(div.tol_heading_deg),
+        "tol_v_mps": div.tol_v_mps,
+    }
+    library = end_states_of_library(skills, div.v0_mps, div.library_window_mps)
+    latents = None
+    if model is not None:
+        latents = latent_samples(model.config.latent_dim, latent_box, div.decoder_samples, seed)
+    rows: list[dict[str, Any]] = []
+    sets: dict[float, dict[str, np.ndarray]] = {}
+    for v0 in div.v0_mps:
+        ref = reference_set(
+            vehicle, v0, skills.horizon, div.steer_grid, div.steer_grid, div.accel_grid
+        )
+        lib = library[float(v0)]
+        row: dict[str, Any] = {
+            "v0_mps": float(v0),
+            "reference": ref.n,
+            "reference_candidates": ref.candidates,
+            "reference_dropped": ref.dropped,
+            "library_skills": int(lib.shape[0]),
+            "library_covers_reference": coverage(ref.end, lib, **tol),
+        }
+        sets[float(v0)] = {"reference": ref.end, "library": lib}
+        if model is not None and latents is not None:
+            controls, states = decoder_skills(model, vehicle, v0, latents, progress=progress)
+            dec = states[:, -1].copy()
+            dec[:, 2] = _wrap(dec[:, 2])
+            lat_ok = max_lateral_accel(controls, states, vehicle) <= (
+                vehicle.lat_accel_max_mps2 + _EPS
+            )
+            row.update(
+                decoder_samples=int(dec.shape[0]),
+                decoder_covers_reference=coverage(ref.end, dec, **tol),
+                decoder_covers_library=coverage(lib, dec, **tol),
+                decoder_over_lat_accel=float(1.0 - lat_ok.mean()),
+                decoder_within_lat_accel_covers_reference=coverage(ref.end, dec[lat_ok], **tol),
+            )
+            sets[float(v0)]["decoder"] = dec
+        rows.append(row)
+    return rows, sets
+
+
+def rows_by_v0(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """:func:`diversity_rows`' rows keyed ``v0_<v0>mps`` (a dot as ``p``), for a
+    metrics file that ``dvc metrics diff`` can flatten."""
+    return {f"v0_{r['v0_mps']:g}mps".replace(".", "p"): r for r in rows}

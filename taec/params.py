@@ -193,6 +193,11 @@ class SpeedProfileParams(_FloatsAccepted):
     """When the cubic reaches v_end and then holds it [s], each in (0, horizon_s]; the
     grid is repeated per settle time. null: [horizon_s] (the paper's one cubic)."""
 
+    ramp_accels_mps2: list[float] | None = Field(None, min_length=1)
+    """Constant accelerations [m/s^2], each non-zero and within vehicle.accel_max_mps2,
+    of extra ramp profiles v0 + a t held at v_end (:func:`taec.speed_profile.ramp_grid`),
+    a documented deviation from the paper's cubics. null: cubics only."""
+
     def settle_times(self) -> list[float]:
         """The settle times [s]: ``settle_times_s`` or ``[horizon_s]``."""
         return list(self.settle_times_s) if self.settle_times_s else [self.horizon_s]
@@ -248,6 +253,31 @@ class VaeLossWeights(_FloatsAccepted):
     """Squared heading error [rad^2]."""
     final_position: float = Field(0.1, ge=0)
     """Final displacement error [m] (not squared), as in the authors' loss."""
+
+
+class DiversityParams(_FloatsAccepted):
+    """The skill-diversity check of the library and vae stages (:mod:`taec.diversity`).
+
+    Reference: the smooth feasible manoeuvres of one skill (steering linear in time,
+    constant acceleration, within the vehicle's limits) from each initial speed.
+    """
+
+    v0_mps: list[float] = Field(default_factory=lambda: [2.0, 5.0, 8.0, 12.0], min_length=1)
+    """Initial speeds of the reference sets [m/s], within the vehicle's speed range."""
+    steer_grid: int = Field(61, ge=1, le=1001)
+    """Values of the steering at the start and at the end of the skill, each."""
+    accel_grid: int = Field(41, ge=1, le=1001)
+    """Values of the constant acceleration."""
+    decoder_samples: int = Field(100_000, ge=1)
+    """Uniform latents over the RL's latent box, per initial speed (vae stage)."""
+    library_window_mps: float = Field(0.5, gt=0)
+    """Library skills starting within this of a v0 form its group [m/s]."""
+    tol_xy_m: float = Field(0.5, gt=0)
+    """An end state within this position ... [m]"""
+    tol_heading_deg: float = Field(5.0, gt=0, le=180)
+    """... and this heading [deg] ..."""
+    tol_v_mps: float = Field(0.5, gt=0)
+    """... and this speed [m/s] covers a reference end state."""
 
 
 class VaeParams(_FloatsAccepted):
@@ -614,6 +644,7 @@ class Params(_Strict):
     speed_profile: SpeedProfileParams
     library: LibraryParams
     vae: VaeParams = Field(default_factory=VaeParams)
+    diversity: DiversityParams = Field(default_factory=DiversityParams)
     scenarios: ScenarioParams = Field(default_factory=ScenarioParams)
     reward: RewardParams = Field(default_factory=RewardParams)
     bev: BevParams = Field(default_factory=BevParams)
@@ -636,6 +667,20 @@ class Params(_Strict):
                     f"{t_s} must lie in (0, speed_profile.horizon_s ="
                     f" {self.speed_profile.horizon_s}]",
                     key="speed_profile.settle_times_s",
+                )
+        for i, v0 in enumerate(self.diversity.v0_mps):
+            if not self.vehicle.speed_min_mps <= v0 <= self.vehicle.speed_max_mps:
+                raise ParamsError(
+                    f"{v0} must lie within [vehicle.speed_min_mps, vehicle.speed_max_mps]"
+                    f" = [{self.vehicle.speed_min_mps}, {self.vehicle.speed_max_mps}]",
+                    key=f"diversity.v0_mps[{i}]",
+                )
+        for a_r in self.speed_profile.ramp_accels_mps2 or []:
+            if a_r == 0.0 or abs(a_r) > self.vehicle.accel_max_mps2:
+                raise ParamsError(
+                    f"{a_r} must be non-zero and within ±vehicle.accel_max_mps2 ="
+                    f" ±{self.vehicle.accel_max_mps2}",
+                    key="speed_profile.ramp_accels_mps2",
                 )
         for name in ("v0_mps", "v_end_mps"):
             g: GridRange = getattr(self.speed_profile, name)

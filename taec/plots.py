@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -14,7 +15,14 @@ from matplotlib.colors import LogNorm  # noqa: E402
 
 from taec.io import atomic_path  # noqa: E402
 
-__all__ = ["save_figure", "subsample", "plot_path_fan", "plot_speed_fan", "plot_endpoint_occupancy"]
+__all__ = [
+    "save_figure",
+    "subsample",
+    "plot_path_fan",
+    "plot_speed_fan",
+    "plot_endpoint_occupancy",
+    "plot_diversity",
+]
 
 _MAX_LINES = 3000
 
@@ -136,4 +144,49 @@ def plot_endpoint_occupancy(
         ax.set_xlabel("x_T [m]")
         ax.set_ylabel("y_T [m]")
         fig.colorbar(im, ax=ax, label="skills per cell")
+    save_figure(fig, final)
+
+
+def plot_diversity(
+    rows: list[dict[str, Any]],
+    sets: dict[float, dict[str, np.ndarray]],
+    horizon: int,
+    final: str | Path,
+) -> None:
+    """Fig. 3-style diversity panels, one per v0: end heading [deg] against end lateral
+    offset [m] of the reference set, the library and (when ``sets`` hold it) the decoder.
+
+    ``rows`` and ``sets`` are :func:`taec.diversity.diversity_rows`' output.
+    """
+    fig, axes = plt.subplots(1, len(sets), figsize=(4.2 * len(sets), 4.2), sharey=True)
+    axes = np.atleast_1d(axes)
+    for ax, row, (v0, s) in zip(axes, rows, sets.items(), strict=True):
+        title = f"v0 = {v0:g} m/s: library {row['library_covers_reference']:.0%}"
+        layers = [("reference", "0.8", 4, 1.0, f"reference ({row['reference']})")]
+        if "decoder" in s:
+            layers.append(("decoder", "tab:red", 2, 0.3, f"decoder ({row['decoder_samples']})"))
+            title += f", decoder {row['decoder_covers_reference']:.0%}"
+        layers.append(("library", "tab:blue", 3, 0.6, f"library ({row['library_skills']})"))
+        for name, colour, size, alpha, label in layers:
+            pts = s[name]
+            idx = subsample(pts.shape[0], 6000)
+            ax.scatter(
+                pts[idx, 1],
+                np.rad2deg(pts[idx, 2]),
+                s=size,
+                c=colour,
+                alpha=alpha,
+                lw=0,
+                label=label,
+                rasterized=True,
+            )
+        ax.set_title(title + " of the reference", fontsize=8)
+        ax.set_xlabel("end lateral offset y [m]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, markerscale=3, loc="upper left")
+    axes[0].set_ylabel("end heading [deg]")
+    fig.suptitle(
+        f"Skill diversity, T = {horizon}: end states against the smooth feasible manoeuvres",
+        fontsize=10,
+    )
     save_figure(fig, final)

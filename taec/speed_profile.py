@@ -15,6 +15,13 @@ A profile may settle before the raw trajectory's horizon: with a settle time
 T_s < T_h the cubic is fitted over [0, T_s] and v = v_end after it (``settle_s`` of
 :func:`speed` and :func:`arc_length`). Short settle times give the hard braking and
 acceleration that a 4-s cubic cannot (5 m/s to a stop within 1 s).
+
+Constant-acceleration ramps (:func:`ramp_grid`) are the degenerate cubic
+q = (v0, a, 0, 0) held at v_end from its settle time (v_end - v0) / a. They are a
+documented deviation from the paper's cubics: a cubic that settles with zero
+acceleration cannot hold |a| near a_max for a whole second without overshooting a_max
+(its acceleration is a parabola through a0 and 0), so hard braking and accelerating,
+which a car can do in one second, would be missing from the library (issue 14).
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ __all__ = [
     "speed_and_accel_bounds",
     "profile_grid",
     "settled_time",
+    "ramp_grid",
 ]
 
 
@@ -121,3 +129,28 @@ def profile_grid(
     """Every (v0, a0, v_end) combination, in a fixed order; three arrays ``(n,)``."""
     g0, ga, ge = np.meshgrid(v0, a0, v_end, indexing="ij")
     return g0.ravel(), ga.ravel(), ge.ravel()
+
+
+def ramp_grid(
+    v0: np.ndarray, accels: np.ndarray, v_end: np.ndarray, horizon_s: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Constant-acceleration ramps from every (v0, a, v_end) whose ramp ends in time.
+
+    A ramp drives v0 + a t until it reaches v_end at t_s = (v_end - v0) / a, then holds
+    v_end. Kept are the combinations with v_end != v0, a of the sign of v_end - v0 and
+    0 < t_s <= ``horizon_s``, in (v0, a, v_end) grid order.
+
+    Args:
+        v0, accels, v_end: grid values [m/s], [m/s^2], [m/s]; ``accels`` must be non-zero.
+        horizon_s: the raw trajectory horizon T_h [s].
+
+    Returns:
+        ``(q (k, 4), settle_s (k,))``: cubic coefficients (v0, a, 0, 0) and the settle
+        times [s], for :func:`speed` and :func:`arc_length`.
+    """
+    g0, ga, ge = profile_grid(v0, accels, v_end)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_s = (ge - g0) / ga
+    ok = (ge != g0) & np.isfinite(t_s) & (t_s > 0) & (t_s <= horizon_s + 1e-9)
+    q = np.stack([g0[ok], ga[ok], np.zeros(int(ok.sum())), np.zeros(int(ok.sum()))], axis=-1)
+    return q, t_s[ok]

@@ -45,6 +45,7 @@ TINY: dict[str, Any] = {
         "horizons": [1, 10, 20],
         "bins": {"x_m": 0.5, "y_m": 0.2, "heading_deg": 2.0, "v_mps": 0.5, "arc_m": 0.5},
     },
+    "diversity": {"v0_mps": [5.0, 10.0], "steer_grid": 9, "accel_grid": 5, "decoder_samples": 500},
     "vae": {
         "latent_dims": [2, 5],
         "main_horizon": 10,

@@ -119,3 +119,20 @@ def test_frame_round_trip(raw) -> None:  # type: ignore[no-untyped-def]
     np.testing.assert_allclose(back.x, raw.x, atol=1e-4)
     np.testing.assert_allclose(back.heading, raw.heading, atol=1e-6)
     np.testing.assert_array_equal(back.path_id, raw.path_id)
+
+
+def test_ramps_add_constant_acceleration_trajectories_after_the_cubics(raw) -> None:  # type: ignore[no-untyped-def]
+    d = tiny_dict()
+    d["speed_profile"]["ramp_accels_mps2"] = [-5.0, 5.0]
+    ramped = generate_raw(Params.model_validate(d), progress=False)
+    # The cubics come first, unchanged; the ramps are extra trajectories.
+    assert ramped.summary["profiles"]["total"] > raw.summary["profiles"]["total"]
+    assert ramped.n > raw.n
+    cubic = np.isin(ramped.profile_id, np.unique(raw.profile_id))
+    np.testing.assert_array_equal(ramped.x[cubic], raw.x)
+    np.testing.assert_array_equal(ramped.v[cubic], raw.v)
+    # Some new trajectory brakes at the full 5 m/s^2 over a whole second (10 steps).
+    dv = np.diff(ramped.v[~cubic], axis=1) / (raw.t[1] - raw.t[0])
+    hard = np.abs(np.abs(dv) - 5.0) < 1e-6
+    run = max(int(np.max(np.convolve(h, np.ones(10), "valid"))) for h in hard.astype(int))
+    assert run == 10

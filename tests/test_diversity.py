@@ -289,3 +289,38 @@ def test_benchmark_exits_with_one_line_when_inputs_are_missing(tmp_path, capsys)
     err = capsys.readouterr().err.strip()
     assert err.startswith("error:") and "skills.parquet" in err and "\n" not in err
     assert not (tmp_path / "out").exists()
+
+
+def test_diversity_rows_a_library_of_the_reference_covers_it_and_a_slow_one_does_not() -> None:
+    from taec.params import DiversityParams
+
+    div = DiversityParams(v0_mps=[8.0], steer_grid=7, accel_grid=5, decoder_samples=200)
+    ref = D.reference_set(VEH, 8.0, 10, 7, 7, 5)
+    st = ref.states
+
+    def skills_of(states: np.ndarray) -> Skills:
+        n = states.shape[0]
+        return Skills(
+            x=states[..., 0],
+            y=states[..., 1],
+            heading=states[..., 2],
+            v=states[..., 3],
+            s=np.zeros(states.shape[:2]),
+            source_traj=np.arange(n),
+            source_step=np.zeros(n, dtype=np.int16),
+            dt_s=VEH.dt_s,
+        )
+
+    rows, sets = D.diversity_rows(VEH, div, skills_of(st))
+    assert rows[0]["library_covers_reference"] == 1.0 and rows[0]["reference"] == ref.n
+    assert set(sets[8.0]) == {"reference", "library"} and "decoder_covers_reference" not in rows[0]
+    # only the skills that keep their speed: the braking and accelerating ones are missed
+    steady = st[np.abs(ref.accel) < 1e-9]
+    rows, _ = D.diversity_rows(VEH, div, skills_of(steady))
+    assert 0.0 < rows[0]["library_covers_reference"] < 0.5
+    torch.manual_seed(0)
+    model = SkillVAE(VaeConfig(10, 3, 16, 16, Bicycle.from_params(VEH))).eval()
+    rows, sets = D.diversity_rows(VEH, div, skills_of(st), model, 2.0, seed=0)
+    assert sets[8.0]["decoder"].shape == (200, 4) and rows[0]["decoder_samples"] == 200
+    assert 0.0 <= rows[0]["decoder_covers_reference"] <= 1.0
+    assert list(D.rows_by_v0(rows)) == ["v0_8mps"]

@@ -84,6 +84,14 @@ def test_settle_time_beyond_the_horizon(tmp_path: Path) -> None:
     assert "speed_profile.settle_times_s" in msg and "(0, speed_profile.horizon_s = 2.0]" in msg
 
 
+@pytest.mark.parametrize("accel", [0.0, 6.0, -7.5])
+def test_ramp_acceleration_zero_or_beyond_the_vehicle(tmp_path: Path, accel: float) -> None:
+    d = tiny_dict()
+    d["speed_profile"]["ramp_accels_mps2"] = [-2.0, accel]
+    msg = _error(tmp_path, d)
+    assert "speed_profile.ramp_accels_mps2" in msg and "non-zero and within ±" in msg
+
+
 def test_min_greater_than_max(tmp_path: Path) -> None:
     d = tiny_dict()
     d["lattice"]["heading_deg"] = {"min": 30.0, "max": -30.0, "count": 3}

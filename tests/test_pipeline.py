@@ -70,8 +70,17 @@ def test_outputs_exist_with_contract_columns(repo: Path) -> None:
         assert skills["step"].max() == t
         metrics = json.loads((out / "metrics.json").read_text())
         assert metrics["kept"] == skills["skill_id"].nunique()
-        for png in ("fig3a_paths.png", "fig3b_speed.png", "fig3c_occupancy.png"):
+        for png in (
+            "fig3a_paths.png",
+            "fig3b_speed.png",
+            "fig3c_occupancy.png",
+            "fig_diversity.png",
+        ):
             assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        v0s = TINY["diversity"]["v0_mps"]
+        lib_div = metrics["diversity"]
+        assert [lib_div[f"v0_{v:g}mps"]["v0_mps"] for v in v0s] == v0s
+        assert all(0.0 <= lib_div[f"v0_{v:g}mps"]["library_covers_reference"] <= 1 for v in v0s)
         for z in TINY["vae"]["latent_dims"]:
             vae = repo / f"data/vae/T{t}_z{z}"
             m = json.loads((vae / "metrics.json").read_text())
@@ -85,7 +94,12 @@ def test_outputs_exist_with_contract_columns(repo: Path) -> None:
             assert m["epochs"] == TINY["vae"]["epochs"]
             curves = pd.read_csv(vae / "curves.csv")
             assert list(curves["epoch"]) == list(range(1, TINY["vae"]["epochs"] + 1))
-            for png in ("fig_reconstructions.png", "fig9_latent.png"):
+            dec_div = m["diversity"]
+            for v in v0s:
+                row = dec_div[f"v0_{v:g}mps"]
+                assert row["decoder_samples"] == TINY["diversity"]["decoder_samples"]
+                assert 0.0 <= row["decoder_covers_reference"] <= 1.0
+            for png in ("fig_reconstructions.png", "fig9_latent.png", "fig_diversity.png"):
                 assert (vae / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
             assert not (repo / f"data/checkpoints/vae/T{t}_z{z}.pt").exists()
 

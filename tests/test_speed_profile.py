@@ -80,3 +80,33 @@ def test_a_settled_profile_holds_v_end_and_integrates_to_its_arc_length() -> Non
     np.testing.assert_allclose(spf.arc_length(q, t, settle), s_num, atol=1e-6)
     # without a settle time: the plain cubic, which keeps changing after 1 s
     assert not np.allclose(spf.speed(q, t), v)
+
+
+def test_ramps_hold_their_acceleration_until_v_end_then_hold_v_end() -> None:
+    q, settle = spf.ramp_grid(
+        np.array([0.0, 5.0, 10.0]), np.array([-5.0, 2.5]), np.array([0.0, 5.0, 15.0]), 4.0
+    )
+    # kept: a of the sign of v_end - v0, ramp over within 4 s (5 -> 15 at 2.5: exactly 4 s)
+    got = {
+        (float(r[0]), float(r[1]), float(r[0] + r[1] * t)) for r, t in zip(q, settle, strict=True)
+    }
+    assert got == {
+        (0.0, 2.5, 5.0),
+        (5.0, -5.0, 0.0),
+        (10.0, -5.0, 0.0),
+        (10.0, -5.0, 5.0),
+        (5.0, 2.5, 15.0),
+        (10.0, 2.5, 15.0),
+    }  # not 0 -> 15 at 2.5 (6 s)
+    np.testing.assert_array_equal(q[:, 2:], 0.0)
+    t = np.linspace(0.0, 4.0, 401)
+    v = spf.speed(q, t, settle)
+    accel = np.diff(v, axis=1) / np.diff(t)
+    during = t[1:][None, :] <= settle[:, None] + 1e-9
+    np.testing.assert_allclose(np.where(during, accel, q[:, 1:2]), q[:, 1:2].repeat(400, 1))
+    np.testing.assert_allclose(np.where(during, 0.0, accel), 0.0, atol=1e-9)
+    s_num = np.concatenate(
+        [np.zeros((len(q), 1)), np.cumsum((v[:, 1:] + v[:, :-1]) / 2 * np.diff(t), axis=1)],
+        axis=1,
+    )
+    np.testing.assert_allclose(spf.arc_length(q, t, settle), s_num, atol=1e-9)
