@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     bar = tqdm(total=6, desc=f"library T={horizon}", unit="step")
     raw = raw_from_frame(pd.read_parquet(args.raw))
     bar.update()
-    windows, kept, metrics = build_library(raw, horizon, params.library.bins)
+    features, kept, metrics = build_library(raw, horizon, params.library.bins)
     bar.update()
     div_rows, div_sets = diversity.diversity_rows(params.vehicle, params.diversity, kept)
     metrics["diversity"] = {
@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         bar.update()
         cell = metrics["cell"]
         plots.plot_endpoint_occupancy(
-            np.stack([windows.x[:, -1], windows.y[:, -1]], axis=1),
+            features[:, :2],
             np.stack([kept.x[:, -1], kept.y[:, -1]], axis=1),
             (cell["x"], cell["y"]),
             horizon,

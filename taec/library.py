@@ -22,6 +22,7 @@ __all__ = [
     "stride_for",
     "windows_per_trajectory",
     "slice_windows",
+    "window_features",
     "terminal_features",
     "bin_sizes",
     "filter_one_per_key",
@@ -88,20 +89,34 @@ def _wrap(a: np.ndarray) -> np.ndarray:
     return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
 
 
-def slice_windows(raw: RawTrajectories, horizon: int) -> Skills:
-    """Cut every raw trajectory into windows and re-express each in its own ego frame.
+def _window_starts(n_steps: int, horizon: int) -> np.ndarray:
+    """Window start steps ``(w,)`` of one raw trajectory of ``n_steps`` steps."""
+    return np.arange(0, n_steps - horizon + 1, stride_for(horizon))
+
+
+def slice_windows(raw: RawTrajectories, horizon: int, select: np.ndarray | None = None) -> Skills:
+    """Cut raw trajectories into windows and re-express each in its own ego frame.
+
+    Args:
+        raw: the raw trajectories, ``n_raw`` of N steps.
+        horizon: T [steps].
+        select: indices into the full window order (raw trajectory, then start), or
+            None for every window.
 
     Returns:
-        :class:`Skills`, ordered by raw trajectory then window start, with
-        ``n_raw * windows_per_trajectory(N, T)`` entries.
+        :class:`Skills`, ordered by raw trajectory then window start (or as ``select``),
+        with ``n_raw * windows_per_trajectory(N, T)`` entries (or ``len(select)``).
     """
     n_steps = raw.x.shape[1] - 1
-    stride = stride_for(horizon)
-    starts = np.arange(0, n_steps - horizon + 1, stride)
-    idx = starts[:, None] + np.arange(horizon + 1)[None, :]  # (w, T + 1)
+    starts = _window_starts(n_steps, horizon)
+    if select is None:
+        select = np.arange(raw.n * starts.size)
+    traj, start = np.divmod(np.asarray(select, dtype=np.int64), starts.size)
+    start = starts[start]
+    rows, cols = traj[:, None], start[:, None] + np.arange(horizon + 1)[None, :]
 
     def cut(a: np.ndarray) -> np.ndarray:
-        return a[:, idx].reshape(-1, horizon + 1)  # (n * w, T + 1)
+        return a[rows, cols]  # (n_windows, T + 1)
 
     x, y, h, v, s = (cut(a) for a in (raw.x, raw.y, raw.heading, raw.v, raw.s))
     x0, y0, h0, s0 = x[:, :1], y[:, :1], h[:, :1], s[:, :1]
@@ -113,10 +128,37 @@ def slice_windows(raw: RawTrajectories, horizon: int) -> Skills:
         heading=_wrap(h - h0),
         v=v,
         s=s - s0,
-        source_traj=np.repeat(np.arange(raw.n, dtype=np.int32), starts.size),
-        source_step=np.tile(starts.astype(np.int16), raw.n),
+        source_traj=traj.astype(np.int32),
+        source_step=start.astype(np.int16),
         dt_s=float(raw.t[1] - raw.t[0]),
     )
+
+
+def window_features(raw: RawTrajectories, horizon: int) -> np.ndarray:
+    """The 5-D key features ``(n_raw * w, 5)`` of every window, in the order of
+    :func:`slice_windows`, computed from each window's first and last states only
+    (the same arithmetic as slicing, so the same floats, without the T - 1 steps
+    between: at T = 1 there are 14.7M windows)."""
+    n_steps = raw.x.shape[1] - 1
+    stride = stride_for(horizon)
+    first = slice(0, n_steps - horizon + 1, stride)  # the starts of _window_starts
+    last = slice(horizon, n_steps + 1, stride)
+
+    # On the (n_raw, w) views, each result is written once into its row of a (5, n)
+    # array (no reshape copies: memory traffic dominates at T = 1's 14.7M windows).
+    n = raw.n * len(range(0, n_steps - horizon + 1, stride))
+    out = np.empty((5, n))
+    col = [o.reshape(raw.n, -1) for o in out]
+    h0 = raw.heading[:, first]
+    c, sn = np.cos(h0), np.sin(h0)
+    dx = raw.x[:, last] - raw.x[:, first]
+    dy = raw.y[:, last] - raw.y[:, first]
+    np.add(c * dx, sn * dy, out=col[0])
+    np.subtract(c * dy, sn * dx, out=col[1])
+    col[2][...] = _wrap(raw.heading[:, last] - h0)
+    col[3][...] = raw.v[:, last]
+    np.subtract(raw.s[:, last], raw.s[:, first], out=col[4])
+    return out.T
 
 
 def terminal_features(skills: Skills) -> np.ndarray:
@@ -165,17 +207,30 @@ def filter_one_per_key(features: np.ndarray, cell: np.ndarray) -> tuple[np.ndarr
     if n == 0:
         return np.zeros(0, dtype=np.int64), {"keys": 0}
     keys = np.floor(features / cell).astype(np.int64)
-    inverse, counts = _group(keys)
+    inverse, counts, by_key = _group(keys)
     n_keys = counts.size
-    sums = np.zeros((n_keys, features.shape[1]))
-    np.add.at(sums, inverse, features)
+    sums = np.stack(
+        [np.bincount(inverse, features[:, j], n_keys) for j in range(features.shape[1])], 1
+    )
     means = sums / counts[:, None]
     dist = np.sum(((features - means[inverse]) / cell) ** 2, axis=1)
     dist = np.round(dist, 9)
-    order = np.lexsort((np.arange(n), *features.T[::-1], dist, inverse))
-    first = np.ones(n, dtype=bool)
-    first[1:] = inverse[order][1:] != inverse[order][:-1]
-    kept = np.sort(order[first])
+    # The member nearest its key's mean; ties to the smallest features, then index. The
+    # one full lexsort this rule needs (8 keys) took 22 s on the 14.7M windows at T = 1,
+    # so only the tied minimum-distance members of each key are sorted in full.
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    d_sorted = dist[by_key]
+    nearest = d_sorted == np.repeat(np.minimum.reduceat(d_sorted, first), counts)
+    cand = by_key[nearest]  # grouped by key
+    cand_key = inverse[cand]
+    tied = np.bincount(cand_key, minlength=n_keys) > 1
+    single = cand[~tied[cand_key]]
+    multi = cand[tied[cand_key]]
+    order = np.lexsort((multi, *features[multi].T[::-1], inverse[multi]))
+    multi = multi[order]
+    head = np.ones(multi.size, dtype=bool)
+    head[1:] = inverse[multi][1:] != inverse[multi][:-1]
+    kept = np.sort(np.concatenate([single, multi[head]]))
     stats = {
         "keys": int(n_keys),
         "members_per_key_mean": float(counts.mean()),
@@ -187,11 +242,13 @@ def filter_one_per_key(features: np.ndarray, cell: np.ndarray) -> tuple[np.ndarr
     return kept, stats
 
 
-def _group(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Group rows of integer ``keys`` ``(n, d)``: ``(group index (n,), counts (g,))``.
+def _group(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Group rows of integer ``keys`` ``(n, d)``.
 
-    Groups are numbered in lexicographic key order. Rows are packed into one int64 by
-    mixed radix when the key space fits (a 1-D unique is ~20x faster than ``axis=0``).
+    Returns ``(group index (n,), counts (g,), order (n,))``: groups are numbered in
+    lexicographic key order, and ``order`` lists the rows group by group. Rows are
+    packed into one int64 by mixed radix when the key space fits (one 1-D argsort
+    instead of ``np.unique(axis=0)``).
     """
     lo = keys.min(axis=0)
     span = keys.max(axis=0) - lo + 1
@@ -199,10 +256,17 @@ def _group(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         packed = np.zeros(keys.shape[0], dtype=np.int64)
         for j in range(keys.shape[1]):
             packed = packed * span[j] + (keys[:, j] - lo[j])
-        _, inverse, counts = np.unique(packed, return_inverse=True, return_counts=True)
-    else:
-        _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    return inverse.ravel(), counts
+        order = np.argsort(packed, kind="stable")
+        sp = packed[order]
+        new = np.ones(sp.size, dtype=bool)
+        new[1:] = sp[1:] != sp[:-1]
+        inverse = np.empty(sp.size, dtype=np.int64)
+        inverse[order] = np.cumsum(new) - 1
+        counts = np.diff(np.append(np.flatnonzero(new), sp.size))
+        return inverse, counts, order
+    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.ravel()
+    return inverse, counts, np.argsort(inverse, kind="stable")
 
 
 def _straight_fraction(feat: np.ndarray, cell: np.ndarray) -> float:
@@ -214,13 +278,17 @@ def _straight_fraction(feat: np.ndarray, cell: np.ndarray) -> float:
 
 def build_library(
     raw: RawTrajectories, horizon: int, bins: LibraryBins
-) -> tuple[Skills, Skills, dict[str, Any]]:
-    """Slice, frame and filter: returns ``(all_windows, kept_skills, metrics)``."""
-    windows = slice_windows(raw, horizon)
-    feat = terminal_features(windows)
-    cell = bin_sizes(bins, horizon, windows.dt_s)
+) -> tuple[np.ndarray, Skills, dict[str, Any]]:
+    """Slice, frame and filter.
+
+    Returns:
+        ``(features, kept_skills, metrics)``: the 5-D key features ``(n_windows, 5)`` of
+        every window (:func:`window_features`), the skills kept, and the metrics.
+    """
+    feat = window_features(raw, horizon)
+    cell = bin_sizes(bins, horizon, float(raw.t[1] - raw.t[0]))
     kept_idx, occupancy = filter_one_per_key(feat, cell)
-    kept = windows.take(kept_idx)
+    kept = slice_windows(raw, horizon, kept_idx)
     kfeat = feat[kept_idx]
     n_steps = raw.x.shape[1] - 1
     metrics: dict[str, Any] = {
@@ -228,9 +296,9 @@ def build_library(
         "stride": stride_for(horizon),
         "raw_trajectories": raw.n,
         "windows_per_trajectory": windows_per_trajectory(n_steps, horizon),
-        "sliced": windows.n,
+        "sliced": int(feat.shape[0]),
         "kept": kept.n,
-        "kept_fraction": kept.n / max(windows.n, 1),
+        "kept_fraction": kept.n / max(feat.shape[0], 1),
         "occupancy": occupancy,
         "cell": dict(zip(FEATURES, map(float, cell), strict=True)),
         "straight_fraction_sliced": _straight_fraction(feat, cell),
@@ -240,7 +308,7 @@ def build_library(
             for i, f in enumerate(FEATURES)
         },
     }
-    return windows, kept, metrics
+    return feat, kept, metrics
 
 
 SKILL_COLUMNS = ("skill_id", "step", "t", "x", "y", "heading", "v", "s")

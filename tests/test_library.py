@@ -124,3 +124,23 @@ def test_skills_frame_round_trip(raw, params) -> None:  # type: ignore[no-untype
     back = skills_from_frame(df)
     np.testing.assert_allclose(back.x, kept.x, atol=1e-4)
     np.testing.assert_array_equal(back.source_traj, kept.source_traj)
+
+
+def test_filter_matches_the_full_lexsort_rule_with_many_exact_ties() -> None:
+    rng = np.random.default_rng(3)
+    # Coarse values make many equal distances inside a key, so every tie-break fires.
+    feat = rng.integers(0, 6, size=(20_000, 5)).astype(np.float64) * 0.25
+    cell = np.full(5, 0.5)
+    kept, stats = filter_one_per_key(feat, cell)
+    keys = np.floor(feat / cell).astype(np.int64)
+    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.ravel()
+    means = np.zeros((counts.size, 5))
+    np.add.at(means, inverse, feat)
+    means /= counts[:, None]
+    dist = np.round(np.sum(((feat - means[inverse]) / cell) ** 2, axis=1), 9)
+    order = np.lexsort((np.arange(len(feat)), *feat.T[::-1], dist, inverse))
+    first = np.ones(len(feat), dtype=bool)
+    first[1:] = inverse[order][1:] != inverse[order][:-1]
+    np.testing.assert_array_equal(kept, np.sort(order[first]))
+    assert stats["keys"] == counts.size < len(feat)

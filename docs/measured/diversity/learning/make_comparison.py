@@ -1,11 +1,12 @@
 """Tabulate and plot the issue-14 learning comparison from the runs' curves.
 
-    python docs/measured/diversity/learning/make_comparison.py ROOT_CURRENT ROOT_NEW
+    python docs/measured/diversity/learning/make_comparison.py SPACE:SEED=PATTERN ...
 
-ROOT_* are the ``--data`` roots of ``stages/train.py`` for the two skill spaces; their
-``runs/SCENARIO/taec/seed{k}/curve.csv`` are copied here as
-``SCENARIO_taec_SPACE_space_seed{k}_curve.csv``, and ``comparison.csv`` /
-``comparison.png`` are written next to this file.
+Each PATTERN is the path of one run's ``curve.csv`` with ``{scenario}`` in it, e.g.
+``/work/exp/new0/runs/{scenario}/taec/seed0/curve.csv`` (a run's output under the
+``--data`` root of ``stages/train.py``). The curves are copied here as
+``SCENARIO_taec_SPACE_space_seed{k}_curve.csv``; ``comparison.csv`` (one row per run)
+and ``comparison.png`` are written next to this file.
 """
 
 from __future__ import annotations
@@ -20,34 +21,32 @@ from taec.plots import plt, save_figure
 
 HERE = Path(__file__).resolve().parent
 SCENARIOS = ("roundabout", "intersection")
-SEEDS = (0, 1)
 
 
-def main(roots: dict[str, Path]) -> None:
+def main(runs: dict[tuple[str, int], str]) -> None:
     """Copy the curves, write comparison.csv (one row per run) and comparison.png."""
     rows, curves = [], {}
-    for space, root in roots.items():
+    for (space, seed), pattern in sorted(runs.items()):
         for sc in SCENARIOS:
-            for seed in SEEDS:
-                src = root / f"runs/{sc}/taec/seed{seed}/curve.csv"
-                dst = HERE / f"{sc}_taec_{space}_space_seed{seed}_curve.csv"
-                shutil.copyfile(src, dst)
-                c = pd.read_csv(dst)
-                curves[(sc, space, seed)] = c
-                last = c.iloc[-1]
-                rows.append(
-                    {
-                        "scenario": sc,
-                        "space": space,
-                        "seed": seed,
-                        "iterations": int(last["iteration"]),
-                        "success_5k": float(last["success_rate"]),
-                        "completion_5k": round(float(last["road_completion"]), 3),
-                        "best_success": float(c["success_rate"].max()),
-                        "mean_success_last3": round(float(c["success_rate"].tail(3).mean()), 3),
-                        "wall_time_s": float(last["wall_time_s"]),
-                    }
-                )
+            src = Path(pattern.format(scenario=sc))
+            dst = HERE / f"{sc}_taec_{space}_space_seed{seed}_curve.csv"
+            shutil.copyfile(src, dst)
+            c = pd.read_csv(dst)
+            curves[(sc, space, seed)] = c
+            last = c.iloc[-1]
+            rows.append(
+                {
+                    "scenario": sc,
+                    "space": space,
+                    "seed": seed,
+                    "iterations": int(last["iteration"]),
+                    "success_5k": float(last["success_rate"]),
+                    "completion_5k": round(float(last["road_completion"]), 3),
+                    "best_success": float(c["success_rate"].max()),
+                    "mean_success_last3": round(float(c["success_rate"].tail(3).mean()), 3),
+                    "wall_time_s": float(last["wall_time_s"]),
+                }
+            )
     table = pd.DataFrame(rows)
     table.to_csv(HERE / "comparison.csv", index=False)
     print(table.to_string(index=False))
@@ -62,8 +61,11 @@ def main(roots: dict[str, Path]) -> None:
                 if s != sc:
                     continue
                 ax.plot(
-                    c["iteration"], c[col], color=colours[space],
-                    ls="-" if seed == 0 else "--", label=f"{space} space, seed {seed}",
+                    c["iteration"],
+                    c[col],
+                    color=colours[space],
+                    ls="-" if seed == 0 else "--",
+                    label=f"{space} space, seed {seed}",
                 )
             ax.set_title(f"{sc}: {label}", fontsize=9)
             ax.set_ylim(-0.03, 1.03)
@@ -76,4 +78,9 @@ def main(roots: dict[str, Path]) -> None:
 
 
 if __name__ == "__main__":
-    main({"current": Path(sys.argv[1]), "new": Path(sys.argv[2])})
+    runs = {}
+    for arg in sys.argv[1:]:
+        key, pattern = arg.split("=", 1)
+        space, seed = key.split(":")
+        runs[(space, int(seed))] = pattern
+    main(runs)

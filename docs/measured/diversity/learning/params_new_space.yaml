@@ -1,6 +1,5 @@
-# Issue 14 comparison, new skill space (speed_profile a0 -5..5 x5, settle_times_s [1, 2, 4]):
-# eval_every 500, checkpoint_every 1000, executor sequential, recording off and
-# methods.sac.learning_starts 1000. Written by /tmp/lc/make_params.py.
+# Issue 14 comparison, new skill space, seed 0: eval_every 500, checkpoint_every 1000,
+# executor sequential, recording off, methods.sac.learning_starts 1000. Written by make_params.py.
 seed: 0
 vehicle:
   length_m: 5.0
@@ -45,6 +44,15 @@ speed_profile:
   - 1.0
   - 2.0
   - 4.0
+  ramp_accels_mps2:
+  - -5.0
+  - -4.0
+  - -3.0
+  - -2.0
+  - 2.0
+  - 3.0
+  - 4.0
+  - 5.0
   min_path_fraction: 0.5
 library:
   horizons:
@@ -57,6 +65,19 @@ library:
     heading_deg: 2.0
     v_mps: 0.5
     arc_m: 0.5
+diversity:
+  v0_mps:
+  - 2.0
+  - 5.0
+  - 8.0
+  - 12.0
+  steer_grid: 61
+  accel_grid: 41
+  decoder_samples: 100000
+  library_window_mps: 0.5
+  tol_xy_m: 0.5
+  tol_heading_deg: 5.0
+  tol_v_mps: 0.5
 vae:
   latent_dims:
   - 2
