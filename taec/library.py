@@ -256,7 +256,7 @@ def _group(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         packed = np.zeros(keys.shape[0], dtype=np.int64)
         for j in range(keys.shape[1]):
             packed = packed * span[j] + (keys[:, j] - lo[j])
-        order = np.argsort(packed, kind="stable")
+        order = np.argsort(packed)  # any order within a key: the filter does not use it
         sp = packed[order]
         new = np.ones(sp.size, dtype=bool)
         new[1:] = sp[1:] != sp[:-1]
