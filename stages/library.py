@@ -47,12 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     features, kept, metrics = build_library(raw, horizon, params.library.bins)
     bar.update()
     div_rows, div_sets = diversity.diversity_rows(params.vehicle, params.diversity, kept)
-    metrics["diversity"] = {
-        "tolerance": params.diversity.model_dump(
-            include={"tol_xy_m", "tol_heading_deg", "tol_v_mps"}
-        ),
-        **diversity.rows_by_v0(div_rows),
-    }
+    metrics["diversity"] = diversity.diversity_metrics(params.diversity, div_rows)
     bar.update()
     with staged_dir(out) as tmp:
         write_parquet(skills_to_frame(kept), tmp / "skills.parquet")

@@ -70,10 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     result.metrics["diversity"] = {
         "latent_box": params.methods.latent_box,
-        "tolerance": params.diversity.model_dump(
-            include={"tol_xy_m", "tol_heading_deg", "tol_v_mps"}
-        ),
-        **diversity.rows_by_v0(div_rows),
+        **diversity.diversity_metrics(params.diversity, div_rows),
     }
     with staged_dir(out) as tmp:
         result.model.save(tmp / "model.pt")

@@ -48,7 +48,7 @@ __all__ = [
     "covered_mask",
     "coverage",
     "diversity_rows",
-    "rows_by_v0",
+    "diversity_metrics",
 ]
 
 _EPS = 1e-9
@@ -531,7 +531,11 @@ def diversity_rows(
     return rows, sets
 
 
-def rows_by_v0(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """:func:`diversity_rows`' rows keyed ``v0_<v0>mps`` (a dot as ``p``), for a
-    metrics file that ``dvc metrics diff`` can flatten."""
-    return {f"v0_{r['v0_mps']:g}mps".replace(".", "p"): r for r in rows}
+def diversity_metrics(div: DiversityParams, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The ``metrics.json["diversity"]`` block of a stage: the tolerances of ``div`` and
+    :func:`diversity_rows`' rows keyed ``v0_<v0>mps`` (a dot as ``p``), which
+    ``dvc metrics diff`` can flatten."""
+    return {
+        "tolerance": div.model_dump(include={"tol_xy_m", "tol_heading_deg", "tol_v_mps"}),
+        **{f"v0_{r['v0_mps']:g}mps".replace(".", "p"): r for r in rows},
+    }

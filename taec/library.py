@@ -146,7 +146,7 @@ def window_features(raw: RawTrajectories, horizon: int) -> np.ndarray:
 
     # On the (n_raw, w) views, each result is written once into its row of a (5, n)
     # array (no reshape copies: memory traffic dominates at T = 1's 14.7M windows).
-    n = raw.n * len(range(0, n_steps - horizon + 1, stride))
+    n = raw.n * _window_starts(n_steps, horizon).size
     out = np.empty((5, n))
     col = [o.reshape(raw.n, -1) for o in out]
     h0 = raw.heading[:, first]

@@ -323,4 +323,4 @@ def test_diversity_rows_a_library_of_the_reference_covers_it_and_a_slow_one_does
     rows, sets = D.diversity_rows(VEH, div, skills_of(st), model, 2.0, seed=0)
     assert sets[8.0]["decoder"].shape == (200, 4) and rows[0]["decoder_samples"] == 200
     assert 0.0 <= rows[0]["decoder_covers_reference"] <= 1.0
-    assert list(D.rows_by_v0(rows)) == ["v0_8mps"]
+    assert list(D.diversity_metrics(div, rows)) == ["tolerance", "v0_8mps"]
