@@ -63,7 +63,7 @@ diversity:
 vae:
   latent_dims: [2, 5, 10]
   main_horizon: 10       # the model RL uses: T = 10, z = 5
-  main_latent_dim: 5
+  main_latent_dim: 5     # the paper's text; the authors' final runs used 3 (REFERENCE §2b)
   hidden: 64
   embed: 64
   beta_kl: 0.001
@@ -134,9 +134,15 @@ methods:
   latent_box: 2.0        # SAC action [-1, 1]^d -> z in [-2, 2]^d
   encoder: lean          # lean: BevSpeedExtractor (3 convs); nature: SB3 default NatureCNN
   features_dim: 128      # lean encoder output
-  sac: {lr: 0.0003, gamma: 0.99, tau: 0.005, batch_size: 128, buffer_size: 100000,
-        learning_starts: 10000, initial_ent_coef: 0.2}
-  ppo: {lr: 0.0003, gamma: 0.99, n_steps: 2048, batch_size: 64, n_epochs: 10}
+  # The authors' code (REFERENCE §2b): 20 envs, 100 updates at batch 64 after every 5000
+  # decisions (1 gradient step per 50 decisions), gamma 0.99 per 0.1-s step compounded
+  # over a decision's steps (0.904 per 1-s skill), alpha fixed at 0.2, no random warm-up.
+  # The paper's text says alpha is auto-tuned: `ent_coef: auto` gives that. The campaign
+  # on a 2-core machine uses one update per decision (docs/measured/campaign-10k).
+  sac: {lr: 0.0003, gamma_step: 0.99, gamma: null, tau: 0.005, batch_size: 64,
+        buffer_size: 100000, learning_starts: 0, train_freq: 250, gradient_steps: 100,
+        ent_coef: 0.2, initial_ent_coef: 0.2, target_entropy: auto}
+  ppo: {lr: 0.0003, gamma_step: 0.99, gamma: null, n_steps: 2048, batch_size: 64, n_epochs: 10}
   # Per-method changes to sac / ppo (their keys), one entry per method: DVC tracks
   # methods.overrides.<method> per train cell, so an override reruns that method only:
   #   dvc exp run -S '++methods.overrides.sac_constant.gamma=0.9'
@@ -147,7 +153,8 @@ train:
   seeds: [0, 1, 2]       # real, distinct seeds (training episodes draw from them)
   iterations: 100000     # gradient steps per run; long enough for SAC and PPO to plateau
   eval_every: 1000       # paper: evaluation every 1000 iterations
-  eval_episodes: 10
+  eval_episodes: 20      # authors: 20
+  n_envs: 20             # parallel training envs per run (authors: 20)
   checkpoint_every: 5000 # model + replay buffer + RNG + curve; a killed run resumes here
   executor: ray          # ray: the seeds of a cell in parallel (RAY_ADDRESS: a cluster)
   cpus_per_run: 1        # cores (Ray resources, torch threads) per seed

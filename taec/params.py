@@ -16,7 +16,7 @@ import math
 import sys
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Literal, Self
+from typing import Any, Literal, Self, get_args
 
 import numpy as np
 import yaml
@@ -103,7 +103,8 @@ class _FloatsAccepted(_Strict):
             return data
         out = dict(data)
         for name, field in cls.model_fields.items():
-            if field.annotation in (float, float | None) and isinstance(out.get(name), int):
+            takes_float = field.annotation is float or float in get_args(field.annotation)
+            if takes_float and isinstance(out.get(name), int):
                 if not isinstance(out[name], bool):
                     out[name] = float(out[name])
         return out
@@ -455,29 +456,67 @@ def _no_overrides() -> dict[str, dict[str, Any]]:
 
 
 class SacParams(_FloatsAccepted):
-    """SAC hyperparameters (REFERENCE §2: the authors' paper-scale values)."""
+    """SAC hyperparameters (REFERENCE §2b: the authors' code; params.yaml says which)."""
 
     lr: float = Field(3e-4, gt=0)
     """Learning rate of actor, critic and entropy coefficient."""
-    gamma: float = Field(0.99, gt=0, le=1)
-    """Discount per decision (a skill is one decision)."""
+    gamma_step: float = Field(0.99, gt=0, le=1)
+    """Discount per simulator step (``vehicle.dt_s``). A decision that runs k steps (a
+    TaEc-RL skill or a SAC-constant hold, k = T) is discounted by ``gamma_step ** k``,
+    as in the authors' code (0.99 per 0.1 s step: 0.904 per 1-s skill)."""
+    gamma: float | None = Field(None, gt=0, le=1)
+    """Discount per decision, set directly; null: ``gamma_step ** k`` (the default)."""
     tau: float = Field(0.005, gt=0, le=1)
-    batch_size: int = Field(128, ge=1)
+    batch_size: int = Field(64, ge=1)
     buffer_size: int = Field(100_000, ge=1)
-    learning_starts: int = Field(10_000, ge=0)
-    """Random transitions collected before learning."""
+    learning_starts: int = Field(0, ge=0)
+    """Decisions with uniformly random actions before the first update (0: none)."""
+    train_freq: int = Field(1, ge=1)
+    """Decisions per parallel env between two rounds of updates (SB3 ``train_freq``)."""
+    gradient_steps: int = Field(1, ge=1)
+    """Gradient steps per round (SB3 ``gradient_steps``). One gradient step per
+    ``train_freq * train.n_envs / gradient_steps`` decisions: 1 here, 50 in the
+    authors' runs (100 steps after 250 decisions of each of 20 envs)."""
+    ent_coef: float | Literal["auto"] = 0.2
+    """Entropy coefficient α: a number holds it fixed (the authors' code: 0.2);
+    ``auto``: tuned towards ``target_entropy`` from ``initial_ent_coef`` (the paper's text)."""
     initial_ent_coef: float = Field(0.2, gt=0)
-    """Start of the auto-tuned entropy coefficient."""
+    """Start of the auto-tuned entropy coefficient (``ent_coef: auto`` only)."""
+    target_entropy: float | Literal["auto"] = "auto"
+    """Entropy target of ``ent_coef: auto``; ``auto``: SB3's −(action dimensions)."""
+
+    @field_validator("ent_coef")
+    @classmethod
+    def _positive_alpha(cls, v: float | str) -> float | str:
+        if not isinstance(v, str) and v <= 0:
+            raise ParamsError(f"got {v}; accepted: a number > 0, or auto")
+        return v
+
+    def decision_gamma(self, steps_per_decision: int) -> float:
+        """Discount per decision: ``gamma`` if set, else ``gamma_step ** steps_per_decision``."""
+        return self.gamma if self.gamma is not None else self.gamma_step**steps_per_decision
+
+    def updates_per_decision(self, n_envs: int) -> float:
+        """Gradient steps per decision collected (1/50 in the authors' runs)."""
+        return self.gradient_steps / (self.train_freq * n_envs)
 
 
 class PpoParams(_FloatsAccepted):
-    """PPO hyperparameters."""
+    """PPO hyperparameters (one simulator step per decision)."""
 
     lr: float = Field(3e-4, gt=0)
-    gamma: float = Field(0.99, gt=0, le=1)
+    gamma_step: float = Field(0.99, gt=0, le=1)
+    """Discount per simulator step, which for PPO is one decision."""
+    gamma: float | None = Field(None, gt=0, le=1)
+    """Discount per decision, set directly; null: ``gamma_step``."""
     n_steps: int = Field(2048, ge=2)
+    """Steps per parallel env between updates (SB3 ``n_steps``)."""
     batch_size: int = Field(64, ge=2)
     n_epochs: int = Field(10, ge=1)
+
+    def decision_gamma(self, steps_per_decision: int = 1) -> float:
+        """Discount per decision: ``gamma`` if set, else ``gamma_step ** steps_per_decision``."""
+        return self.gamma if self.gamma is not None else self.gamma_step**steps_per_decision
 
 
 class MethodParams(_FloatsAccepted):
@@ -560,8 +599,10 @@ class TrainParams(_FloatsAccepted):
     """Gradient steps (back-propagations) per run."""
     eval_every: int = Field(1000, ge=1)
     """Iterations between evaluations."""
-    eval_episodes: int = Field(10, ge=1)
-    """Episodes per evaluation, on fixed seeds disjoint from training."""
+    eval_episodes: int = Field(20, ge=1)
+    """Episodes per evaluation, on fixed seeds disjoint from training (authors: 20)."""
+    n_envs: int = Field(1, ge=1)
+    """Parallel training envs of a run (SB3 DummyVecEnv, one process; authors: 20)."""
     checkpoint_every: int = Field(5000, ge=1)
     """Iterations between checkpoints (model, replay buffer, RNG, curve)."""
     executor: Literal["ray", "sequential"] = "ray"

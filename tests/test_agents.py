@@ -18,14 +18,21 @@ def _params() -> Params:
     m = p.methods.model_copy(
         update={
             "sac": p.methods.sac.model_copy(
-                update={"learning_starts": 10, "batch_size": 8, "buffer_size": 500}
+                update={
+                    "learning_starts": 10,
+                    "batch_size": 8,
+                    "buffer_size": 500,
+                    "train_freq": 1,
+                    "gradient_steps": 1,
+                }
             ),
             "ppo": p.methods.ppo.model_copy(update={"n_steps": 16, "batch_size": 8, "n_epochs": 2}),
             "features_dim": 32,
         }
     )
     sc = p.scenarios.model_copy(update={"traffic_density": 0.0})
-    return p.model_copy(update={"methods": m, "scenarios": sc})
+    tr = p.train.model_copy(update={"n_envs": 1})
+    return p.model_copy(update={"methods": m, "scenarios": sc, "train": tr})
 
 
 @pytest.fixture(scope="module")
@@ -90,6 +97,44 @@ def test_per_method_overrides_reach_the_learner(setting) -> None:  # type: ignor
     assert make_agent("sac_constant", env, vae, q, seed=0, device="cpu").model.gamma == 0.9
     model = make_agent("sac", env, vae, q, seed=0, device="cpu").model
     assert model.gamma == 0.99 and model.tau == 0.005  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize(
+    ("method", "steps"), [("taec", 10), ("sac_constant", 10), ("flat_taec", 1), ("sac", 1), ("ppo", 1)]
+)
+def test_discount_per_decision_compounds_the_step_discount(setting, method: str, steps: int) -> None:  # type: ignore[no-untyped-def]
+    p, vae, env = setting
+    gamma = make_agent(method, env, vae, p, seed=0, device="cpu").model.gamma
+    assert gamma == pytest.approx(p.methods.sac.gamma_step**steps)
+
+
+def test_entropy_coefficient_fixed_or_tuned(setting) -> None:  # type: ignore[no-untyped-def]
+    p, vae, env = setting
+    fixed = make_agent("sac", env, vae, p, seed=0, device="cpu").model
+    assert fixed.ent_coef_optimizer is None  # type: ignore[attr-defined]
+    assert float(fixed.ent_coef_tensor) == pytest.approx(0.2)  # type: ignore[attr-defined]
+    sac = p.methods.sac.model_copy(update={"ent_coef": "auto", "target_entropy": -1.5})
+    q = p.model_copy(update={"methods": p.methods.model_copy(update={"sac": sac})})
+    tuned = make_agent("sac", env, vae, q, seed=0, device="cpu").model
+    assert tuned.ent_coef_optimizer is not None and tuned.target_entropy == -1.5  # type: ignore[attr-defined]
+    tuned.learn(total_timesteps=20)
+    assert float(tuned.log_ent_coef.detach().exp()) != pytest.approx(0.2)  # type: ignore[attr-defined]
+    fixed.learn(total_timesteps=20)
+    assert float(fixed.ent_coef_tensor) == pytest.approx(0.2)  # type: ignore[attr-defined]
+
+
+def test_update_ratio_and_parallel_envs(setting) -> None:  # type: ignore[no-untyped-def]
+    p, vae, _ = setting
+    sac = p.methods.sac.model_copy(update={"train_freq": 4, "gradient_steps": 3, "learning_starts": 0})
+    q = p.model_copy(update={"methods": p.methods.model_copy(update={"sac": sac})})
+    envs = [make_scenario("highway", q) for _ in range(2)]
+    agent = make_agent("sac", envs, vae, q, seed=0, device="cpu")
+    assert agent.env.num_envs == 2
+    agent.model.learn(total_timesteps=2 * 4 * 5)  # 5 rounds of 4 steps of both envs
+    assert agent.model.num_timesteps == 40 and agent.model.replay_buffer.size() == 20  # type: ignore[union-attr]
+    assert agent.iterations.count == 5 * 3  # 3 gradient steps per 8 decisions
+    for e in envs:
+        e.close()
 
 
 def test_sac_methods_use_one_encoding_per_batch(setting) -> None:  # type: ignore[no-untyped-def]

@@ -196,6 +196,12 @@ def test_cli_validates(tmp_path: Path) -> None:
             {"overrides": {"taec": {}}},
             ["methods.overrides", "no entry for sac_constant", "one mapping per method"],
         ),
+        ("methods", {"sac": {"ent_coef": -0.1}}, ["methods.sac.ent_coef", "> 0, or auto"]),
+        ("methods", {"sac": {"ent_coef": "tuned"}}, ["methods.sac.ent_coef"]),
+        ("methods", {"sac": {"gamma_step": 1.5}}, ["methods.sac.gamma_step", "less"]),
+        ("methods", {"sac": {"train_freq": 0}}, ["methods.sac.train_freq", "greater"]),
+        ("methods", {"sac": {"gradient_steps": 0}}, ["methods.sac.gradient_steps", "greater"]),
+        ("train", {"n_envs": 0}, ["train.n_envs", "greater than or equal to 1"]),
         ("report", {"iteration_budgets": [5000, 2500]}, ["report.iteration_budgets", "increasing"]),
         ("report", {"wall_time_budgets_s": [0]}, ["report.wall_time_budgets_s", "positive"]),
         ("report", {"success_thresholds": [1.5]}, ["report.success_thresholds", "(0, 1]"]),
@@ -222,6 +228,18 @@ def test_method_overrides_apply_to_one_method_only(tmp_path: Path) -> None:
     d = tiny_dict()
     d["methods"]["overrides"] = {"taec": {}, "sac_constant": {"gamma": 0.9}, "ppo": {"n_epochs": 3}}
     p = load_params(write_params(tmp_path / "params.yaml", d))
-    assert p.methods.sac_for("sac_constant").gamma == 0.9
-    assert p.methods.sac_for("taec").gamma == p.methods.sac.gamma == 0.99
+    assert p.methods.sac_for("sac_constant").decision_gamma(10) == 0.9
+    assert p.methods.sac_for("taec").gamma is None and p.methods.sac.gamma_step == 0.99
+    assert p.methods.sac_for("taec").decision_gamma(10) == pytest.approx(0.99**10)
     assert p.methods.ppo_for().n_epochs == 3 and p.methods.ppo.n_epochs == 2
+
+
+def test_protocol_params_accept_the_authors_values(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["methods"]["sac"].update(ent_coef=1, train_freq=250, gradient_steps=100)  # YAML int
+    d["train"]["n_envs"] = 20
+    p = load_params(write_params(tmp_path / "params.yaml", d))
+    assert p.methods.sac.ent_coef == 1.0 and isinstance(p.methods.sac.ent_coef, float)
+    assert p.methods.sac.updates_per_decision(p.train.n_envs) == pytest.approx(1 / 50)
+    d["methods"]["sac"]["ent_coef"] = "auto"
+    assert load_params(write_params(tmp_path / "p2.yaml", d)).methods.sac.ent_coef == "auto"

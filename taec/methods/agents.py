@@ -20,12 +20,15 @@ encoding per batch.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
 from stable_baselines3 import PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from taec.methods.common import BevSpeedExtractor, GradientStepCounter
 from taec.methods.sac_shared import SharedFeaturesSAC
@@ -33,17 +36,24 @@ from taec.methods.skill_env import ActionRepeatWrapper, LatentSkillWrapper
 from taec.params import Params
 from taec.vae import SkillVAE
 
-__all__ = ["METHODS", "Agent", "method_env", "policy_kwargs_for", "make_agent"]
+__all__ = [
+    "METHODS",
+    "Agent",
+    "method_env",
+    "steps_per_decision",
+    "policy_kwargs_for",
+    "make_agent",
+]
 
 METHODS = ("taec", "flat_taec", "sac", "sac_constant", "ppo")
 
 
 @dataclass
 class Agent:
-    """A method ready to learn: its env, its SB3 model and its iteration counter."""
+    """A method ready to learn: its (vectorised) env, its SB3 model, its iteration counter."""
 
     method: str
-    env: gym.Env
+    env: VecEnv
     model: BaseAlgorithm
     iterations: GradientStepCounter
 
@@ -66,6 +76,16 @@ def method_env(method: str, scenario: gym.Env, vae: SkillVAE | None, params: Par
     return scenario
 
 
+def steps_per_decision(method: str, vae: SkillVAE | None, params: Params) -> int:
+    """Simulator steps one decision of ``method`` runs: T for ``taec`` (the decoder's
+    horizon) and ``sac_constant`` (``vae.main_horizon``), 1 for the others."""
+    if method == "taec":
+        if vae is None:
+            raise ValueError("method 'taec' needs the skill VAE")
+        return int(vae.config.horizon)
+    return params.vae.main_horizon if method == "sac_constant" else 1
+
+
 def policy_kwargs_for(params: Params) -> dict[str, Any]:
     """SB3 ``policy_kwargs`` selecting the encoder named by ``methods.encoder``."""
     if params.methods.encoder == "nature":
@@ -81,23 +101,32 @@ def policy_kwargs_for(params: Params) -> dict[str, Any]:
 
 def make_agent(
     method: str,
-    scenario: gym.Env,
+    scenario: gym.Env | Sequence[gym.Env],
     vae: SkillVAE | None,
     params: Params,
     seed: int,
     device: str = "auto",
 ) -> Agent:
-    """The env stack and SB3 model of ``method``, seeded with ``seed``."""
-    env = method_env(method, scenario, vae, params)
+    """The env stack and SB3 model of ``method``, seeded with ``seed``.
+
+    ``scenario`` is one scenario env or ``train.n_envs`` of them: each is wrapped for the
+    method and Monitor, as SB3 would, into one DummyVecEnv (a single process: the
+    decoder and the learner share the run's cores). The discount per decision is
+    ``gamma_step ** steps_per_decision`` unless ``gamma`` is set.
+    """
+    scenarios = [scenario] if isinstance(scenario, gym.Env) else list(scenario)
+    envs = [Monitor(method_env(method, s, vae, params)) for s in scenarios]
+    venv = DummyVecEnv([lambda e=e: e for e in envs])  # type: ignore[misc]
     policy_kwargs = policy_kwargs_for(params)
+    k = steps_per_decision(method, vae, params)
     model: BaseAlgorithm
     if method == "ppo":
         pp = params.methods.ppo_for(method)
         model = PPO(
             "MultiInputPolicy",
-            env,
+            venv,
             learning_rate=pp.lr,
-            gamma=pp.gamma,
+            gamma=pp.decision_gamma(k),
             n_steps=pp.n_steps,
             batch_size=pp.batch_size,
             n_epochs=pp.n_epochs,
@@ -109,19 +138,23 @@ def make_agent(
     else:
         sp = params.methods.sac_for(method)
         policy_kwargs["share_features_extractor"] = True
+        ent_coef = f"auto_{sp.initial_ent_coef}" if sp.ent_coef == "auto" else sp.ent_coef
         model = SharedFeaturesSAC(
             "MultiInputPolicy",
-            env,
+            venv,
             learning_rate=sp.lr,
-            gamma=sp.gamma,
+            gamma=sp.decision_gamma(k),
             tau=sp.tau,
             batch_size=sp.batch_size,
             buffer_size=sp.buffer_size,
             learning_starts=sp.learning_starts,
-            ent_coef=f"auto_{sp.initial_ent_coef}",
+            train_freq=sp.train_freq,
+            gradient_steps=sp.gradient_steps,
+            ent_coef=ent_coef,
+            target_entropy=sp.target_entropy,
             policy_kwargs=policy_kwargs,
             seed=seed,
             device=device,
         )
         counter = GradientStepCounter(model.critic.optimizer)
-    return Agent(method, env, model, counter)
+    return Agent(method, venv, model, counter)

@@ -30,6 +30,7 @@ import pandas as pd
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnv
 from tqdm import tqdm
 
 from taec.envs.scenarios import make_scenario
@@ -220,7 +221,7 @@ def _device(params: Params) -> str:
     return ("cuda" if torch.cuda.is_available() else "cpu") if d == "auto" else d
 
 
-def _resume(agent: Agent, ckpt: Path, env: gym.Env, device: str) -> Agent:
+def _resume(agent: Agent, ckpt: Path, env: VecEnv, device: str) -> Agent:
     """The agent of a checkpoint: SB3 model, replay buffer, RNG, iteration counter."""
     cls = PPO if agent.method == "ppo" else SharedFeaturesSAC
     model = cls.load(ckpt / "model.zip", env=env, device=device)
@@ -287,16 +288,17 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
     vae = SkillVAE.load(spec.vae_path) if spec.vae_path else None
     state = load_state(ckpt, fingerprint)
     recordings = _recordings(spec, params, fingerprint, state)
-    scenario, eval_scenario = (
-        make_scenario(spec.scenario, params),
-        make_scenario(spec.scenario, params),
-    )
-    train_env: gym.Env = scenario if recordings is None else recordings.wrap_train(scenario)
+    scenarios = [make_scenario(spec.scenario, params) for _ in range(params.train.n_envs)]
+    eval_scenario = make_scenario(spec.scenario, params)
+    # Training episodes are recorded from the first env (of train.n_envs) only.
+    train_envs: list[gym.Env] = list(scenarios)
+    if recordings is not None:
+        train_envs[0] = recordings.wrap_train(scenarios[0])
     eval_base: gym.Env = (
         eval_scenario if recordings is None else recordings.wrap_eval(eval_scenario)
     )
     try:
-        agent = make_agent(spec.method, train_env, vae, params, seed=spec.seed, device=device)
+        agent = make_agent(spec.method, train_envs, vae, params, seed=spec.seed, device=device)
         eval_env = method_env(spec.method, eval_base, vae, params)
         resumed = 0
         if state is not None:
@@ -335,8 +337,8 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
         cb._sync()
         bar.close()
     finally:
-        scenario.close()
-        eval_scenario.close()
+        for env in (*scenarios, eval_scenario):
+            env.close()
     metrics = _final_metrics(cb.curve)
     metrics.update({"scenario": spec.scenario, "method": spec.method, "seed": spec.seed})
     wall = cb.state.wall_time_s
