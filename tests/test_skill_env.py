@@ -23,9 +23,8 @@ def _params(duration_s: float = 30.0) -> Params:
 
 
 def _vae(p: Params) -> SkillVAE:
-    trained = REPO / "data/vae/T10_z5/model.pt"
-    if trained.exists():
-        return SkillVAE.load(trained)
+    # Always the seeded untrained decoder: a trained one in data/ (present or not on a
+    # machine) may steer the ego off the road within 3 skills, ending them early.
     torch.manual_seed(0)
     return SkillVAE(VaeConfig.from_params(p, 10, 5)).eval()
 
@@ -120,6 +119,15 @@ def test_evaluation_rates_on_known_policies(env) -> None:  # type: ignore[no-unt
     good = evaluate(env, lambda obs: pure_pursuit_action(env, 11.0), seeds)
     assert good["success_rate"] == 1.0 and good["road_completion"] == 1.0
     assert good["crash_rate"] == good["off_road_rate"] == good["timeout_rate"] == 0.0
-    stop = evaluate(env, lambda obs: brake_action(), seeds[:1])
+    assert good["mean_decisions"] == good["mean_env_steps"]  # raw controls: 1 step each
+    assert "initial_value" not in good
+    stop = evaluate(
+        env, lambda obs: brake_action(), seeds[:1], gamma=0.5, value=lambda obs: 3.0
+    )
     assert stop["timeout_rate"] == 1.0 and stop["success_rate"] == 0.0
-    assert stop["mean_env_steps"] == env.max_steps
+    assert stop["mean_env_steps"] == stop["mean_decisions"] == env.max_steps
+    assert stop["saturation"] == 1.0 and good["saturation"] < 1.0  # full brake: a = -1
+    assert stop["initial_value"] == 3.0
+    # gamma 0.5 over a timeout: the first rewards dominate, unlike the plain return
+    assert stop["discounted_return"] != pytest.approx(stop["mean_return"])
+    assert abs(stop["discounted_return"]) <= 2 * max(abs(stop["mean_return"]), 1.0)

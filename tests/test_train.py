@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import torch
@@ -60,6 +61,11 @@ def test_same_seed_same_curve_other_seed_other_curve(tmp_path: Path, vae_path: P
     assert a.files["curve.csv"] != b"" and a.files["model.zip"][:2] == b"PK"
     assert _deterministic(a.curve) != _deterministic(c.curve)
     assert [r["iteration"] for r in a.curve] == [0, 10, 20]
+    for row in a.curve:  # the diagnostics beside the rates (issue 15 §1)
+        assert row["ent_coef"] == pytest.approx(p.methods.sac.ent_coef)  # fixed alpha
+        assert 0.0 <= row["saturation"] <= 1.0 and row["mean_decisions"] >= 1
+        assert np.isfinite(row["initial_value"]) and np.isfinite(row["discounted_return"])
+    assert a.curve[0]["initial_value"] != a.curve[-1]["initial_value"]  # the critic learned
 
 
 def test_runs_record_every_eval_episode_and_recording_changes_nothing(

@@ -20,37 +20,60 @@ def eval_seeds(episodes: int, offset: int = EVAL_SEED_OFFSET) -> list[int]:
 
 
 def evaluate(
-    env: gym.Env, policy: Callable[[Any], np.ndarray], seeds: Sequence[int]
+    env: gym.Env,
+    policy: Callable[[Any], np.ndarray],
+    seeds: Sequence[int],
+    gamma: float = 1.0,
+    value: Callable[[Any], float] | None = None,
 ) -> dict[str, float]:
     """Run one episode per seed with ``policy(obs) -> action``; return rates and means.
 
     Returns ``success_rate``, ``road_completion`` (mean), ``crash_rate``,
-    ``off_road_rate``, ``timeout_rate``, ``mean_return`` and ``mean_env_steps``. The
-    env's ``info`` must carry ``termination`` and ``road_completion`` (every wrapper in
-    :mod:`taec.methods.skill_env` passes them through).
+    ``off_road_rate``, ``timeout_rate``, ``mean_return``, ``mean_env_steps``,
+    ``mean_decisions`` (policy calls per episode), ``saturation`` (share of decisions
+    with some action component at the box edge, ``|a| >= 0.99``), ``discounted_return``
+    (mean of sum_k gamma^k r_k over decisions: what a critic's value of the first state
+    should approach) and, when ``value(obs)`` is given, ``initial_value`` (its mean over
+    the episodes' first observations). The env's ``info`` must carry ``termination`` and
+    ``road_completion`` (every wrapper in :mod:`taec.methods.skill_env` passes them through).
     """
     ends: list[str | None] = []
-    completion, returns, steps = [], [], []
+    completion, returns, discounted, steps, decisions, values = [], [], [], [], [], []
+    saturated = 0
     for seed in seeds:
         obs, info = env.reset(seed=int(seed))
-        ret, n = 0.0, 0
+        if value is not None:
+            values.append(float(value(obs)))
+        ret, disc, n, k = 0.0, 0.0, 0, 0
         while True:
-            obs, r, term, trunc, info = env.step(policy(obs))
+            action = policy(obs)
+            saturated += bool(np.any(np.abs(action) >= 0.99))
+            obs, r, term, trunc, info = env.step(action)
             ret += float(r)
+            disc += gamma**k * float(r)
+            k += 1
             n += int(info.get("skill_steps", 1))
             if term or trunc:
                 break
         ends.append(info.get("termination"))
         completion.append(float(info["road_completion"]))
         returns.append(ret)
+        discounted.append(disc)
         steps.append(n)
-    k = max(len(ends), 1)
-    return {
-        "success_rate": sum(e == "success" for e in ends) / k,
+        decisions.append(k)
+    e = max(len(ends), 1)
+    out = {
+        "success_rate": sum(x == "success" for x in ends) / e,
         "road_completion": float(np.mean(completion)) if completion else 0.0,
-        "crash_rate": sum(e == "crash" for e in ends) / k,
-        "off_road_rate": sum(e == "off_road" for e in ends) / k,
-        "timeout_rate": sum(e == "timeout" for e in ends) / k,
+        "crash_rate": sum(x == "crash" for x in ends) / e,
+        "off_road_rate": sum(x == "off_road" for x in ends) / e,
+        "timeout_rate": sum(x == "timeout" for x in ends) / e,
         "mean_return": float(np.mean(returns)) if returns else 0.0,
         "mean_env_steps": float(np.mean(steps)) if steps else 0.0,
+        "mean_decisions": float(np.mean(decisions)) if decisions else 0.0,
+        "saturation": saturated / max(sum(decisions), 1),
+        "discounted_return": float(np.mean(discounted)) if discounted else 0.0,
     }
+    if value is not None:
+        out["initial_value"] = float(np.mean(values)) if values else 0.0
+    return out

@@ -10,7 +10,11 @@ The learning curve has one row per evaluation (and one before learning), with
 ``iteration`` (gradient steps so far), ``wall_time_s`` (everything: interaction,
 learning and evaluation, summed over resumed segments), ``env_steps`` (simulation steps
 so far), ``success_rate``, ``road_completion``, ``crash_rate``, ``off_road_rate``,
-``timeout_rate`` and ``mean_return``.
+``timeout_rate`` and ``mean_return``, and what explains them (issue 15 §1):
+``mean_decisions`` per episode, ``saturation`` (share of decisions at the action box's
+edge), ``discounted_return`` (per decision, with the learner's γ) beside
+``initial_value`` (the learner's value of the first state: Q for SAC, V for PPO) and
+``ent_coef`` (SAC's α; NaN for PPO).
 """
 
 from __future__ import annotations
@@ -44,6 +48,7 @@ from taec.methods.checkpoint import (
 )
 from taec.methods.common import GradientStepCounter
 from taec.methods.evaluate import eval_seeds, evaluate
+from taec.methods.introspect import entropy_coefficient, state_value
 from taec.methods.sac_shared import SharedFeaturesSAC
 from taec.params import Params
 from taec.recording.session import RunRecordings
@@ -61,6 +66,11 @@ CURVE_COLUMNS = (
     "off_road_rate",
     "timeout_rate",
     "mean_return",
+    "mean_decisions",
+    "saturation",
+    "discounted_return",
+    "initial_value",
+    "ent_coef",
 )
 
 
@@ -155,7 +165,17 @@ class EvalEveryIterations(BaseCallback):
             "wall_time_s": round(self.state.wall_time_s, 3),
             "env_steps": self.state.env_steps,
         }
-        row.update(evaluate(self.eval_env, self._policy, self.seeds))
+        model = self.agent.model
+        row.update(
+            evaluate(
+                self.eval_env,
+                self._policy,
+                self.seeds,
+                gamma=float(model.gamma),  # type: ignore[attr-defined]
+                value=lambda obs: state_value(model, obs),
+            )
+        )
+        row["ent_coef"] = entropy_coefficient(model)
         row.pop("mean_env_steps", None)
         self.state.curve.append(row)
         self._next_eval = (self.state.iterations // self.eval_every + 1) * self.eval_every
