@@ -244,6 +244,11 @@ stages:
       - methods.names
       - train.seeds
       - train.iterations
+      - train.eval_every     # the "Protocol:" line of every table and figure
+      - train.eval_episodes  # and the Wilson intervals
+      - train.n_envs
+      - methods.sac
+      - methods.ppo
       - ablation
       - library.horizons
       - vae.latent_dims

@@ -61,7 +61,7 @@ diversity:
 # Skill VAE (Sec. III-B): LSTM encoder -> Gaussian z; autoregressive LSTM decoder -> T
 # controls integrated by highway-env's bicycle. One model per horizon x latent size.
 vae:
-  latent_dims: [2, 5, 10]
+  latent_dims: [2, 3, 5, 10]  # 3: the latent of the authors' final runs (REFERENCE §2b)
   main_horizon: 10       # the model RL uses: T = 10, z = 5
   main_latent_dim: 5     # the paper's text; the authors' final runs used 3 (REFERENCE §2b)
   hidden: 64
@@ -165,7 +165,7 @@ train:
 ablation:
   scenario: highway
   horizons: [1, 10, 20]
-  latent_dims: [2, 5, 10]
+  latent_dims: [2, 3, 5, 10]  # the paper's {2, 5, 10} and the authors' final 3
   seeds: [0, 1, 2]
   iterations: 100000
 
@@ -181,5 +181,6 @@ recording:
 report:
   iteration_budgets: [2500, 5000, 10000, 20000]   # gradient steps; "final" is added
   wall_time_budgets_s: [3600, 14400, 43200, 86400] # 1 h, 4 h, 12 h, 24 h [s]
+  env_step_budgets: [100000, 1000000, 5000000]      # simulator steps (0.1 s each)
   success_thresholds: [0.6, 0.9]  # iterations to the first seed-mean success >= each
   final_window: 3                 # "final": mean of each seed's last 3 evaluations

@@ -13,7 +13,15 @@ share of wall time in the simulator (``ScenarioEnv.step``: highway-env, BEV, rew
 in learning (``model.train``) and in the rest (SB3 bookkeeping, the skill decoder,
 the replay buffer).
 
-Usage: ``PYTHONPATH=. python benchmarks/train.py [--scenario highway] [--iterations 300]``
+Part 3 — a real run (:func:`taec.methods.run.train_run`, recordings as in the params) of
+each method for ``--project-iterations`` iterations, projected to a 10k-iteration run
+under the params' own evaluation schedule (``train.eval_every``, ``eval_episodes``) and
+update ratio, with the share of simulation, learning, evaluation (its simulation
+included), recording and other (SB3, the skill decoder, the replay buffer). Training
+is timed per iteration and evaluation per episode, then each is scaled to 10k.
+
+Usage: ``PYTHONPATH=. python benchmarks/train.py [--scenario highway] [--iterations 300]
+[--params params.yaml] [--parts 1 2 3]``
 """
 
 from __future__ import annotations
@@ -21,6 +29,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -29,7 +38,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.logger import configure
 
 from taec.envs.scenarios import make_scenario
-from taec.methods.agents import METHODS, make_agent, policy_kwargs_for
+from taec.methods.agents import METHODS, SKILL_METHODS, make_agent, policy_kwargs_for
 from taec.methods.sac_shared import SharedFeaturesSAC
 from taec.params import Params, load_params
 from taec.vae import SkillVAE
@@ -99,7 +108,7 @@ def encoder_speed(params: Params, scenario: str, steps: int) -> None:
 def method_speed(params: Params, scenario: str, method: str, iterations: int) -> None:
     """Part 2: one method learning for ``iterations`` gradient steps on ``scenario``."""
     env = make_scenario(scenario, params)
-    vae = SkillVAE.load("data/vae/T10_z5/model.pt") if method in ("taec", "flat_taec") else None
+    vae = SkillVAE.load("data/vae/T10_z5/model.pt") if method in SKILL_METHODS else None
     acc = {"sim": 0.0, "learn": 0.0}
     env.step = _timed(env.step, acc, "sim")  # type: ignore[method-assign]
     agent = make_agent(method, env, vae, params, seed=0, device="cpu")
@@ -136,23 +145,141 @@ def method_speed(params: Params, scenario: str, method: str, iterations: int) ->
     env.close()
 
 
+class ExclusiveTimer:
+    """Wall time per category, each call's own time only (nested calls are subtracted).
+
+    Everything inside a call of category ``absorb`` (evaluation) counts as that category,
+    so the evaluation's simulation and recording are its own cost.
+    """
+
+    def __init__(self, absorb: str = "eval") -> None:
+        self.acc: dict[str, float] = {}
+        self.absorb = absorb
+        self._stack: list[list[Any]] = []  # [category, children's time]
+
+    def wrap(self, fn: Callable[..., Any], category: str) -> Callable[..., Any]:
+        """``fn``, timed under ``category``."""
+
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            absorbed = any(f[0] == self.absorb for f in self._stack)
+            frame: list[Any] = [self.absorb if absorbed else category, 0.0]
+            self._stack.append(frame)
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                dt = time.perf_counter() - t0
+                self._stack.pop()
+                if self._stack:
+                    self._stack[-1][1] += dt
+                self.acc[frame[0]] = self.acc.get(frame[0], 0.0) + dt - frame[1]
+
+        return wrapper
+
+
+def projected_run(params: Params, scenario: str, method: str, iterations: int, data: Path) -> None:
+    """Part 3: a real ``train_run`` of ``iterations``, projected to 10k (module docstring).
+
+    The skill methods decode with ``data``'s main VAE (``vae/T{main_horizon}_z{main_latent_dim}``).
+    """
+    import tempfile
+
+    from stable_baselines3 import PPO
+
+    from taec.envs.scenarios import ScenarioEnv
+    from taec.methods import run as run_mod
+    from taec.recording.episode import EpisodeRecorder
+    from taec.recording.writer import RecordingWriter
+
+    timer = ExclusiveTimer()
+    eval_every = max(iterations // 2, 1)
+    episodes = 2
+    tr = params.train.model_copy(
+        update={
+            "eval_every": eval_every,
+            "eval_episodes": episodes,
+            "checkpoint_every": 10**9,
+            "seeds": [0],
+        }
+    )
+    p = params.model_copy(update={"train": tr})
+    patches = [
+        (ScenarioEnv, "step", "sim"),
+        (ScenarioEnv, "reset", "sim"),
+        (SharedFeaturesSAC, "train", "learn"),
+        (PPO, "train", "learn"),
+        (run_mod.EvalEveryIterations, "evaluate_now", "eval"),
+        (EpisodeRecorder, "step", "record"),
+        (EpisodeRecorder, "reset", "record"),
+        (RecordingWriter, "__call__", "record"),
+    ]
+    originals = [(cls, name, getattr(cls, name)) for cls, name, _ in patches]
+    for cls, name, cat in patches:
+        setattr(cls, name, timer.wrap(getattr(cls, name), cat))
+    try:
+        with tempfile.TemporaryDirectory() as d:
+            main = f"T{params.vae.main_horizon}_z{params.vae.main_latent_dim}"
+            vae = str(data / f"vae/{main}/model.pt") if method in SKILL_METHODS else None
+            spec = run_mod.RunSpec(scenario, method, 0, iterations, f"{d}/ckpt", vae)
+            t0 = time.perf_counter()
+            result = run_mod.train_run(spec, p, progress=False)
+            wall = time.perf_counter() - t0
+    finally:
+        for cls, name, fn in originals:
+            setattr(cls, name, fn)
+    acc = dict(timer.acc)
+    evals = len(result.curve)
+    eval_s = acc.pop("eval", 0.0)
+    per_episode = eval_s / (evals * episodes)
+    train_parts = {k: acc.get(k, 0.0) for k in ("sim", "learn", "record")}
+    train_parts["other"] = wall - eval_s - sum(train_parts.values())
+    its = result.metrics["final_iteration"]
+    scale = 10_000 / its
+    full_evals = 10_000 // params.train.eval_every + 1
+    proj = {k: v * scale for k, v in train_parts.items()}
+    proj["eval"] = per_episode * full_evals * params.train.eval_episodes
+    total = sum(proj.values())
+    shares = "  ".join(f"{k} {v / total:4.0%}" for k, v in proj.items())
+    print(
+        f"  {method:<13} 10k iterations ≈ {total / 60:5.1f} min   {shares}"
+        f"   (measured {its} it in {wall:.0f} s; {full_evals} evaluations x"
+        f" {params.train.eval_episodes} episodes at {per_episode:.1f} s/episode)"
+    )
+
+
 def main() -> None:
-    """Print both parts for the chosen scenario."""
+    """Print the chosen parts for the chosen scenario."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="highway")
     ap.add_argument("--iterations", type=int, default=300)
     ap.add_argument("--encoder-steps", type=int, default=100)
     ap.add_argument("--methods", nargs="*", default=list(METHODS))
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--parts", nargs="*", type=int, default=[1, 2, 3])
+    ap.add_argument("--project-iterations", type=int, default=1000)
+    ap.add_argument("--data", type=Path, default=Path("data"), help="root with vae/ (Part 3)")
     args = ap.parse_args()
-    p = load_params("params.yaml")
-    sac = p.methods.sac.model_copy(update={"learning_starts": 100})
-    p = p.model_copy(update={"methods": p.methods.model_copy(update={"sac": sac})})
+    base = load_params(args.params)
+    sac = base.methods.sac.model_copy(update={"learning_starts": 100})
+    p = base.model_copy(update={"methods": base.methods.model_copy(update={"sac": sac})})
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, CPU")
-    print("Part 1: SAC gradient steps/s on a filled buffer (5x64x64 BEV, batch 128)")
-    encoder_speed(p, args.scenario, args.encoder_steps)
-    print(f"Part 2: learning on {args.scenario} (after {sac.learning_starts} random decisions)")
-    for m in args.methods:
-        method_speed(p, args.scenario, m, args.iterations)
+    if 1 in args.parts:
+        print("Part 1: SAC gradient steps/s on a filled buffer (5x64x64 BEV, batch 128)")
+        encoder_speed(p, args.scenario, args.encoder_steps)
+    if 2 in args.parts:
+        print(f"Part 2: learning on {args.scenario} (after {sac.learning_starts} random decisions)")
+        for m in args.methods:
+            method_speed(p, args.scenario, m, args.iterations)
+    if 3 in args.parts:
+        ratio = base.methods.sac.updates_per_decision(base.train.n_envs)
+        print(
+            f"Part 3: one run of 10k iterations on {args.scenario}, projected from"
+            f" {args.project_iterations} ({args.params}: {ratio:g}"
+            f" SAC updates per decision, evaluation every {base.train.eval_every} on"
+            f" {base.train.eval_episodes} episodes, recording {base.recording.enabled})"
+        )
+        for m in args.methods:
+            projected_run(base, args.scenario, m, args.project_iterations, args.data)
 
 
 if __name__ == "__main__":

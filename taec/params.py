@@ -655,12 +655,16 @@ class ReportParams(_FloatsAccepted):
         default_factory=lambda: [3600.0, 14400.0, 43200.0, 86400.0], min_length=1
     )
     """Wall-time budgets of the tables [s]."""
+    env_step_budgets: list[int] = Field(
+        default_factory=lambda: [10_000, 100_000, 1_000_000], min_length=1
+    )
+    """Simulator-step budgets of the tables (0.1-s steps; a T-step skill is T of them)."""
     success_thresholds: list[float] = Field(default_factory=lambda: [0.6, 0.9], min_length=1)
     """Iterations to the first evaluation whose seed-mean success reaches each of these."""
     final_window: int = Field(3, ge=1)
     """"Final" = the mean of each seed's last k evaluations (curves oscillate)."""
 
-    @field_validator("iteration_budgets", "wall_time_budgets_s")
+    @field_validator("iteration_budgets", "wall_time_budgets_s", "env_step_budgets")
     @classmethod
     def _increasing(cls, bs: list[Any]) -> list[Any]:
         if any(b <= 0 for b in bs) or any(b >= c for b, c in zip(bs, bs[1:], strict=False)):

@@ -80,6 +80,7 @@ TINY: dict[str, Any] = {
     "report": {
         "iteration_budgets": [10, 20],
         "wall_time_budgets_s": [60, 3600],
+        "env_step_budgets": [100, 1000],
         "success_thresholds": [0.6, 0.9],
         "final_window": 1,
     },

@@ -100,9 +100,12 @@ def test_per_method_overrides_reach_the_learner(setting) -> None:  # type: ignor
 
 
 @pytest.mark.parametrize(
-    ("method", "steps"), [("taec", 10), ("sac_constant", 10), ("flat_taec", 1), ("sac", 1), ("ppo", 1)]
+    ("method", "steps"),
+    [("taec", 10), ("sac_constant", 10), ("flat_taec", 1), ("sac", 1), ("ppo", 1)],
 )
-def test_discount_per_decision_compounds_the_step_discount(setting, method: str, steps: int) -> None:  # type: ignore[no-untyped-def]
+def test_discount_per_decision_compounds_the_step_discount(
+    setting, method: str, steps: int
+) -> None:  # type: ignore[no-untyped-def]
     p, vae, env = setting
     gamma = make_agent(method, env, vae, p, seed=0, device="cpu").model.gamma
     assert gamma == pytest.approx(p.methods.sac.gamma_step**steps)
@@ -125,7 +128,9 @@ def test_entropy_coefficient_fixed_or_tuned(setting) -> None:  # type: ignore[no
 
 def test_update_ratio_and_parallel_envs(setting) -> None:  # type: ignore[no-untyped-def]
     p, vae, _ = setting
-    sac = p.methods.sac.model_copy(update={"train_freq": 4, "gradient_steps": 3, "learning_starts": 0})
+    sac = p.methods.sac.model_copy(
+        update={"train_freq": 4, "gradient_steps": 3, "learning_starts": 0}
+    )
     q = p.model_copy(update={"methods": p.methods.model_copy(update={"sac": sac})})
     envs = [make_scenario("highway", q) for _ in range(2)]
     agent = make_agent("sac", envs, vae, q, seed=0, device="cpu")

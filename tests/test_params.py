@@ -204,6 +204,7 @@ def test_cli_validates(tmp_path: Path) -> None:
         ("train", {"n_envs": 0}, ["train.n_envs", "greater than or equal to 1"]),
         ("report", {"iteration_budgets": [5000, 2500]}, ["report.iteration_budgets", "increasing"]),
         ("report", {"wall_time_budgets_s": [0]}, ["report.wall_time_budgets_s", "positive"]),
+        ("report", {"env_step_budgets": [100, 100]}, ["report.env_step_budgets", "increasing"]),
         ("report", {"success_thresholds": [1.5]}, ["report.success_thresholds", "(0, 1]"]),
         ("report", {"final_window": 0}, ["report.final_window", "greater than or equal to 1"]),
         ("report", {"budgets": [1]}, ["report.budgets", "iteration_budgets"]),

@@ -7,14 +7,22 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from taec.params import Params
 from taec.report import build_report, offline
 from taec.report.claims import check_claims
+from taec.report.markdown import protocol_line
 from taec.report.runs import CellRuns, CellSpec, expected_cells, load_cell, seed_mean_curve
-from taec.report.tables import budget_table, final_table, threshold_table, value_at_budget
+from taec.report.tables import (
+    budget_table,
+    final_table,
+    threshold_table,
+    value_at_budget,
+    wilson_interval,
+)
 from tests.conftest import REPO, run_stage, tiny_dict, write_params
 
 ITS = [0, 10, 20, 30]
@@ -123,7 +131,7 @@ def test_budget_values_are_the_last_evaluation_at_or_before_the_budget() -> None
 
 def test_budget_tables_give_the_known_values(synthetic: Path) -> None:
     cells = _cells(synthetic)
-    at = budget_table(cells, "iteration", [10, 20, 100]).set_index(["cell", "budget"])
+    at = budget_table(cells, "iteration", [10, 20, 100], episodes=10).set_index(["cell", "budget"])
     assert at.loc[("highway/taec", 10), "success_mean"] == pytest.approx(0.6)
     assert at.loc[("highway/taec", 10), "success_std"] == pytest.approx(0.1)
     assert at.loc[("highway/taec", 20), "completion_mean"] == pytest.approx(0.95)
@@ -131,20 +139,42 @@ def test_budget_tables_give_the_known_values(synthetic: Path) -> None:
     assert pd.isna(at.loc[("highway/taec", 100), "success_mean"])
     assert at.loc[("highway/sac_constant", 20), "seeds"] == 1  # seed 1 missing
     assert at.loc[("roundabout/taec", 10), "seeds"] == 0
-    wall = budget_table(cells, "wall_time_s", [25, 1000]).set_index(["cell", "budget"])
+    wall = budget_table(cells, "wall_time_s", [25, 1000], episodes=10).set_index(["cell", "budget"])
     # seed 0 (2 s/it): last eval <= 25 s is iteration 10 (0.5); seed 1 (4 s/it): iteration 0
     assert wall.loc[("highway/taec", 25), "success_mean"] == pytest.approx(0.25)
     assert wall.loc[("highway/taec", 1000), "seeds"] == 0
+    steps = budget_table(cells, "env_steps", [100, 10**6], episodes=10)
+    steps = steps.set_index(["cell", "budget"])
+    assert steps.loc[("highway/taec", 100), "success_mean"] == pytest.approx(0.6)  # it 10
+    assert steps.loc[("highway/taec", 10**6), "seeds"] == 0
+    # 0.6 from 12 of 20 episodes: Wilson 95 % [0.387, 0.781]
+    assert at.loc[("highway/taec", 10), "success_lo"] == pytest.approx(0.3866, abs=1e-3)
+    assert at.loc[("highway/taec", 10), "success_hi"] == pytest.approx(0.7812, abs=1e-3)
+
+
+def test_wilson_interval_known_values() -> None:
+    lo, hi = wilson_interval(0, 20)
+    assert lo == 0.0 and hi == pytest.approx(0.1611, abs=1e-4)  # no success in 20
+    lo, hi = wilson_interval(20, 20)
+    assert lo == pytest.approx(0.8389, abs=1e-4) and hi == 1.0
+    lo, hi = wilson_interval(9, 10)
+    assert (lo, hi) == pytest.approx((0.5958, 0.9821), abs=1e-4)
+    assert all(np.isnan(wilson_interval(0, 0)))
+    # more episodes, narrower interval
+    assert np.diff(wilson_interval(30, 60)) < np.diff(wilson_interval(10, 20))
 
 
 def test_final_and_thresholds(synthetic: Path) -> None:
     cells = _cells(synthetic)
-    final = final_table(cells, window=2).set_index("cell")
+    final = final_table(cells, window=2, episodes=10).set_index("cell")
     assert final.loc["highway/taec", "success_mean"] == pytest.approx(0.95)  # (1.0, 0.9)
     assert final.loc["highway/taec", "success_std"] == pytest.approx(0.05)
     assert final.loc["highway/taec", "final_iteration"] == 30
     assert final.loc["highway/taec", "wall_time_s"] == pytest.approx(90.0)
     assert final.loc["highway/taec", "best_success"] == pytest.approx(1.0)
+    assert final.loc["highway/taec", "env_steps"] == pytest.approx(300)
+    # 0.95 over 2 seeds x 2 evaluations x 10 episodes = 38 of 40
+    assert final.loc["highway/taec", "success_lo"] == pytest.approx(wilson_interval(38, 40)[0])
     assert final.loc["highway/sac_constant", "final_iteration"] == 20
     thr = threshold_table(cells, [0.6, 0.9]).set_index(["cell", "threshold"])
     assert thr.loc[("highway/taec", 0.6), "iteration"] == 10  # seed mean exactly 0.6
@@ -196,6 +226,7 @@ def test_build_report_writes_every_output(synthetic: Path, tmp_path: Path) -> No
         "tables/final.md",
         "tables/at_iterations.md",
         "tables/at_wall_time.md",
+        "tables/at_env_steps.md",
         "tables/to_threshold.md",
         "tables/claims.md",
         "tables/runs.csv",
@@ -209,15 +240,25 @@ def test_build_report_writes_every_output(synthetic: Path, tmp_path: Path) -> No
     report = (out / "REPORT.md").read_text()
     assert "train highway/sac_constant seed 1: missing" in report
     assert "| highway / TaEc-RL" in report and "0.95 ± 0.05" in report
+    p = _params()
+    protocol = protocol_line(p)
+    assert f"{p.train.n_envs} env" in protocol and f"batch {p.methods.sac.batch_size}" in protocol
+    assert f"on {p.train.eval_episodes} fixed episodes" in protocol
+    assert report.count(protocol) >= 6  # the header and every table of runs
+    for name in ("final", "at_iterations", "at_wall_time", "at_env_steps", "to_threshold"):
+        assert (out / f"tables/{name}.md").read_text().startswith(protocol)
+    assert "## Success / completion at environment-step budgets" in report
     on_disk = json.loads((out / "summary.json").read_text())
     assert on_disk == {k: v for k, v in summary.items() if k != "problems"}
     taec = on_disk["train"]["highway"]["taec"]
     assert taec["final_success_mean"] == 0.95 and taec["iterations_to_90pct"] == 20
+    assert taec["final_success_wilson_lo"] < 0.95 < taec["final_success_wilson_hi"]
     assert on_disk["train"]["highway"]["sac_constant"]["iterations_to_60pct"] is None
     assert on_disk["runs"] == {"complete": 3, "partial": 1, "missing": 6}
     plot = pd.read_csv(out / "plots/highway/taec.csv")
     assert list(plot.columns) == [
-        "iteration", "wall_time_s", "success_rate", "success_rate_lo", "success_rate_hi",
+        "iteration", "wall_time_s", "env_steps", "success_rate", "success_rate_lo",
+        "success_rate_hi",
         "road_completion", "road_completion_lo", "road_completion_hi", "seeds",
     ]  # fmt: skip
     runs = pd.read_csv(out / "tables/runs.csv")

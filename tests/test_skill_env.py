@@ -121,9 +121,7 @@ def test_evaluation_rates_on_known_policies(env) -> None:  # type: ignore[no-unt
     assert good["crash_rate"] == good["off_road_rate"] == good["timeout_rate"] == 0.0
     assert good["mean_decisions"] == good["mean_env_steps"]  # raw controls: 1 step each
     assert "initial_value" not in good
-    stop = evaluate(
-        env, lambda obs: brake_action(), seeds[:1], gamma=0.5, value=lambda obs: 3.0
-    )
+    stop = evaluate(env, lambda obs: brake_action(), seeds[:1], gamma=0.5, value=lambda obs: 3.0)
     assert stop["timeout_rate"] == 1.0 and stop["success_rate"] == 0.0
     assert stop["mean_env_steps"] == stop["mean_decisions"] == env.max_steps
     assert stop["saturation"] == 1.0 and good["saturation"] < 1.0  # full brake: a = -1

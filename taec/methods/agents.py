@@ -38,6 +38,7 @@ from taec.vae import SkillVAE
 
 __all__ = [
     "METHODS",
+    "SKILL_METHODS",
     "Agent",
     "method_env",
     "steps_per_decision",
@@ -46,6 +47,7 @@ __all__ = [
 ]
 
 METHODS = ("taec", "flat_taec", "sac", "sac_constant", "ppo")
+SKILL_METHODS = ("taec", "flat_taec")  # the methods that decode latents with the VAE
 
 
 @dataclass
@@ -66,7 +68,7 @@ def method_env(method: str, scenario: gym.Env, vae: SkillVAE | None, params: Par
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; accepted: {', '.join(METHODS)}")
     box = params.methods.latent_box
-    if method in ("taec", "flat_taec"):
+    if method in SKILL_METHODS:
         if vae is None:
             raise ValueError(f"method {method!r} needs the skill VAE")
         steps = None if method == "taec" else 1

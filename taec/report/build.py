@@ -4,9 +4,12 @@ Layout of the output directory:
 
 * ``REPORT.md``: run status, the claims side by side with the paper, the tables, the
   figures;
-* ``tables/``: ``final``, ``at_iterations``, ``at_wall_time``, ``to_threshold``,
-  ``claims``, ``ceiling``, ``runs``, ``vae``, ``library`` as CSV, and the first six as
-  Markdown (``ceiling``: the careful reference driver and the follower per scenario);
+* ``tables/``: ``final``, ``at_iterations``, ``at_wall_time``, ``at_env_steps``,
+  ``to_threshold``, ``claims``, ``ceiling``, ``runs``, ``vae``, ``library`` as CSV, and the
+  first seven as Markdown (``ceiling``: the careful reference driver and the follower per
+  scenario). Every Markdown table and figure of runs states its protocol
+  (:func:`taec.report.markdown.protocol_line`); success rates carry a 95 % Wilson
+  interval of their evaluation episodes;
 * ``figures/``: ``fig7_curves.png``, ``fig10_ablation.png``, and copies of the library's
   Fig. 3 and the main VAE's Fig. 9;
 * ``plots/{scenario}/{method}.csv`` and ``plots/ablation/T{T}_z{z}.csv``: seed-mean
@@ -30,7 +33,12 @@ from taec.params import Params
 from taec.report.ceiling import load_ceiling
 from taec.report.claims import CONVERGED_ITERATIONS, VERDICTS, check_claims
 from taec.report.figures import plot_fig7, plot_fig10
-from taec.report.markdown import budget_markdown, final_markdown, threshold_markdown
+from taec.report.markdown import (
+    budget_markdown,
+    final_markdown,
+    protocol_line,
+    threshold_markdown,
+)
 from taec.report.runs import CellRuns, expected_cells, load_cell
 from taec.report.tables import budget_table, final_table, threshold_table
 
@@ -39,6 +47,7 @@ __all__ = ["build_report"]
 _PLOT_COLUMNS = [
     "iteration",
     "wall_time_s",
+    "env_steps",
     "success_rate",
     "success_rate_lo",
     "success_rate_hi",
@@ -152,6 +161,8 @@ def _summary(
         entry = {
             "final_success_mean": _plain(r["success_mean"]),
             "final_success_std": _plain(r["success_std"]),
+            "final_success_wilson_lo": _plain(r["success_lo"]),
+            "final_success_wilson_hi": _plain(r["success_hi"]),
             "final_completion_mean": _plain(r["completion_mean"]),
             "final_completion_std": _plain(r["completion_std"]),
             "best_success": _plain(r["best_success"]),
@@ -190,6 +201,11 @@ def _report_md(
     figures: set[str],
 ) -> str:
     tr, ab, rp = params.train, params.ablation, params.report
+    protocol = protocol_line(params)
+
+    def table(title: str, key: str) -> list[str]:
+        return [f"## {title}", "", protocol, "", sections[key], ""]
+
     lines = [
         "# TaEc-RL reproduction report",
         "",
@@ -197,8 +213,11 @@ def _report_md(
         'figures are means over seeds with a band of ± one (population) std; "final" is',
         f"each seed's mean over its last {rp.final_window} evaluations, then mean ± std over",
         "seeds. A value at a budget is the last evaluation at or before it; a budget past",
-        "the end of a run gives n/a, never an extrapolation.",
+        "the end of a run gives n/a, never an extrapolation. A success rate's [lo, hi] is the",
+        "95 % Wilson interval of the rate pooled over its evaluation episodes (seeds x",
+        "episodes): a gap inside it could be evaluation noise alone.",
         "",
+        f"- {protocol}",
         f"- Train: scenarios {', '.join(params.scenarios.names)}; methods"
         f" {', '.join(params.methods.names)}; seeds {tr.seeds}; {tr.iterations:,} iterations"
         f" (gradient steps) per run, evaluated every {tr.eval_every:,} on {tr.eval_episodes}"
@@ -234,22 +253,11 @@ def _report_md(
         "",
         sections["ceiling"],
         "",
-        "## Final figures",
-        "",
-        sections["final"],
-        "",
-        "## Success / completion at iteration budgets",
-        "",
-        sections["at_iterations"],
-        "",
-        "## Success / completion at wall-time budgets",
-        "",
-        sections["at_wall_time"],
-        "",
-        "## Iterations to a success threshold (seed-mean curve)",
-        "",
-        sections["to_threshold"],
-        "",
+        *table("Final figures", "final"),
+        *table("Success / completion at iteration budgets", "at_iterations"),
+        *table("Success / completion at wall-time budgets", "at_wall_time"),
+        *table("Success / completion at environment-step budgets", "at_env_steps"),
+        *table("Iterations to a success threshold (seed-mean curve)", "to_threshold"),
         "## Figures",
         "",
     ]
@@ -286,9 +294,11 @@ def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
     rp = params.report
     problems = [p for c in cells for p in c.problems()]
 
-    final = final_table(cells, rp.final_window)
-    at_it = budget_table(cells, "iteration", rp.iteration_budgets)
-    at_wall = budget_table(cells, "wall_time_s", rp.wall_time_budgets_s)
+    episodes = params.train.eval_episodes
+    final = final_table(cells, rp.final_window, episodes)
+    at_it = budget_table(cells, "iteration", rp.iteration_budgets, episodes)
+    at_wall = budget_table(cells, "wall_time_s", rp.wall_time_budgets_s, episodes)
+    at_env = budget_table(cells, "env_steps", rp.env_step_budgets, episodes)
     to_thr = threshold_table(cells, rp.success_thresholds)
     claims = check_claims(train, ablation, rp.final_window)
     runs = _runs_table(cells)
@@ -304,6 +314,7 @@ def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
         "final": final_markdown(final),
         "at_iterations": budget_markdown(at_it, final, "iteration", expected),
         "at_wall_time": budget_markdown(at_wall, final, "wall_time_s", expected),
+        "at_env_steps": budget_markdown(at_env, final, "env_steps", expected),
         "to_threshold": threshold_markdown(to_thr, rp.success_thresholds),
         "claims": claims.to_markdown(index=False),
         "ceiling": (
@@ -316,6 +327,7 @@ def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
         ("final", final),
         ("at_iterations", at_it),
         ("at_wall_time", at_wall),
+        ("at_env_steps", at_env),
         ("to_threshold", to_thr),
         ("claims", claims),
         ("ceiling", ceiling),
@@ -324,13 +336,16 @@ def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
         ("library", library),
     ):
         write_csv(frame.round(4) if name != "claims" else frame, tables / f"{name}.csv")
-    for name in ("final", "at_iterations", "at_wall_time", "to_threshold", "claims", "ceiling"):
+    protocol = protocol_line(params)
+    for name in ("final", "at_iterations", "at_wall_time", "at_env_steps", "to_threshold"):
+        (tables / f"{name}.md").write_text(f"{protocol}\n\n{sections[name]}\n")
+    for name in ("claims", "ceiling"):
         (tables / f"{name}.md").write_text(sections[name] + "\n")
 
     if any(c.curves for c in train):
-        plot_fig7(train, params.scenarios.names, figures / "fig7_curves.png", ceiling)
+        plot_fig7(train, params.scenarios.names, figures / "fig7_curves.png", ceiling, protocol)
     if any(c.curves for c in ablation):
-        plot_fig10(ablation, rp.final_window, figures / "fig10_ablation.png")
+        plot_fig10(ablation, rp.final_window, figures / "fig10_ablation.png", protocol)
     _write_plot_data(cells, plots)
     drawn = {p.name for p in figures.glob("*.png")}
     (out / "REPORT.md").write_text(_report_md(params, sections, problems, claims, drawn))

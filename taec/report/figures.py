@@ -31,6 +31,8 @@ _PANELS = (
     ("iteration", "road_completion", "iterations (gradient steps)", "road completion"),
     ("wall_time_s", "success_rate", "wall time", "success rate"),
     ("wall_time_s", "road_completion", "wall time", "road completion"),
+    ("env_steps", "success_rate", "environment steps (0.1 s each)", "success rate"),
+    ("env_steps", "road_completion", "environment steps (0.1 s each)", "road completion"),
 )
 
 
@@ -51,8 +53,10 @@ def plot_fig7(
     scenarios: Sequence[str],
     final: str | Path,
     ceiling: pd.DataFrame | None = None,
+    protocol: str = "",
 ) -> None:
-    """Fig. 7: one row per scenario; success and completion against iterations and wall time.
+    """Fig. 7: one row per scenario; success and completion against iterations, wall time
+    and environment steps.
 
     Args:
         cells: train cells; one curve per method with its band over seeds.
@@ -60,12 +64,13 @@ def plot_fig7(
         final: the PNG path (written atomically).
         ceiling: :func:`taec.report.ceiling.load_ceiling`'s table; the careful driver's
             success and completion are drawn as dashed lines.
+        protocol: one line under the title saying how the runs were trained.
     """
     ceil = {} if ceiling is None else {r["scenario"]: r for _, r in ceiling.iterrows()}
     fig, axes = plt.subplots(
         len(scenarios),
-        4,
-        figsize=(17, 3.4 * len(scenarios)),
+        len(_PANELS),
+        figsize=(4.2 * len(_PANELS), 3.4 * len(scenarios)),
         squeeze=False,
         constrained_layout=True,
     )
@@ -87,11 +92,14 @@ def plot_fig7(
         row[0].set_title(scenario, loc="left", fontweight="bold")
         if row[0].get_legend_handles_labels()[0]:
             row[0].legend(fontsize=7, loc="upper left")
-    fig.suptitle("Fig. 7: success rate and road completion (mean ± std over seeds)")
+    title = "Fig. 7: success rate and road completion (mean ± std over seeds)"
+    fig.suptitle(f"{title}\n{protocol}" if protocol else title)
     save_figure(fig, final)
 
 
-def plot_fig10(cells: Sequence[CellRuns], window: int, final: str | Path) -> None:
+def plot_fig10(
+    cells: Sequence[CellRuns], window: int, final: str | Path, protocol: str = ""
+) -> None:
     """Fig. 10: the ablation. One panel per horizon (a curve per latent size), then a map
     of final success over horizon x latent.
 
@@ -129,5 +137,6 @@ def plot_fig10(cells: Sequence[CellRuns], window: int, final: str | Path) -> Non
     for (i, j), v in np.ndenumerate(grid):
         ax.text(j, i, "n/a" if np.isnan(v) else f"{v:.0%}", ha="center", va="center", color="w")
     fig.colorbar(im, ax=ax, shrink=0.8)
-    fig.suptitle("Fig. 10: ablation over skill horizon x latent size (highway, TaEc-RL)")
+    title = "Fig. 10: ablation over skill horizon x latent size (highway, TaEc-RL)"
+    fig.suptitle(f"{title}\n{protocol}" if protocol else title)
     save_figure(fig, final)

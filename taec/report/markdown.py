@@ -7,9 +7,11 @@ from collections.abc import Sequence
 
 import pandas as pd
 
+from taec.params import Params
 from taec.report.figures import METHOD_LABELS
 
 __all__ = [
+    "protocol_line",
     "mean_std",
     "wall_label",
     "budget_label",
@@ -19,11 +21,44 @@ __all__ = [
 ]
 
 
-def mean_std(mean: float, std: float, seeds: int | None = None, expected: int | None = None) -> str:
-    """``"0.90 ± 0.10"``; ``"n/a"`` for NaN; ``" (2/3 seeds)"`` appended when short."""
+def protocol_line(params: Params) -> str:
+    """One line: how every run behind a table or figure was trained and evaluated.
+
+    It names what makes curves of different protocols incomparable: parallel envs,
+    SAC gradient steps per decision (and its ``train_freq`` / ``gradient_steps``), batch,
+    the discount per 0.1-s step, α, PPO's rollout, and the evaluation schedule.
+    """
+    sac, ppo, tr = params.methods.sac, params.methods.ppo, params.train
+    ratio = sac.updates_per_decision(tr.n_envs)
+    gamma = (
+        f"γ {sac.gamma:g} per decision"
+        if sac.gamma is not None
+        else (f"γ {sac.gamma_step:g} per step, compounded per decision")
+    )
+    alpha = "α auto-tuned" if sac.ent_coef == "auto" else f"α fixed at {sac.ent_coef:g}"
+    return (
+        f"Protocol: {tr.n_envs} env{'s' * (tr.n_envs != 1)}; SAC {ratio:g} gradient steps per"
+        f" decision (train_freq {sac.train_freq}, gradient_steps {sac.gradient_steps}),"
+        f" batch {sac.batch_size}, {gamma}, {alpha}, lr {sac.lr:g}; PPO n_steps"
+        f" {ppo.n_steps} x {ppo.n_epochs} epochs; evaluation every {tr.eval_every:,}"
+        f" iterations on {tr.eval_episodes} fixed episodes."
+    )
+
+
+def mean_std(
+    mean: float,
+    std: float,
+    seeds: int | None = None,
+    expected: int | None = None,
+    interval: tuple[float, float] | None = None,
+) -> str:
+    """``"0.90 ± 0.10"``, with ``" [0.83, 0.95]"`` when an ``interval`` is given; ``"n/a"``
+    for NaN; ``" (2/3 seeds)"`` appended when short."""
     if mean is None or (isinstance(mean, float) and math.isnan(mean)):
         return "n/a"
     out = f"{mean:.2f} ± {std:.2f}"
+    if interval is not None and not math.isnan(interval[0]):
+        out += f" [{interval[0]:.2f}, {interval[1]:.2f}]"
     if seeds is not None and expected is not None and seeds < expected:
         out += f" ({seeds}/{expected} seeds)"
     return out
@@ -37,10 +72,19 @@ def wall_label(seconds: float) -> str:
 
 
 def budget_label(budget: float, unit: str) -> str:
-    """``"2.5k"`` for iterations, ``"4 h"`` / ``"90 s"`` for wall time."""
-    if unit == "iteration":
-        return f"{budget / 1000:g}k" if budget >= 1000 else f"{budget:g}"
+    """``"2.5k"`` for iterations, ``"100k steps"`` for env steps, ``"4 h"`` / ``"90 s"``
+    for wall time."""
+    if unit in ("iteration", "env_steps"):
+        label = f"{budget / 1000:g}k" if budget >= 1000 else f"{budget:g}"
+        return label if unit == "iteration" else f"{label} steps"
     return f"{budget / 3600:g} h" if budget >= 3600 else f"{budget:g} s"
+
+
+def _interval(row: pd.Series) -> tuple[float, float] | None:
+    """The row's Wilson interval of the success rate, when the table carries one."""
+    if "success_lo" not in row:
+        return None
+    return float(row["success_lo"]), float(row["success_hi"])
 
 
 def _row_label(row: pd.Series) -> str:
@@ -57,7 +101,7 @@ def budget_markdown(
     Args:
         table: :func:`taec.report.tables.budget_table` rows.
         final: :func:`taec.report.tables.final_table` rows of the same cells.
-        unit: ``iteration`` or ``wall_time_s``, for the column labels.
+        unit: ``iteration``, ``wall_time_s`` or ``env_steps``, for the column labels.
         expected_seeds: cell name -> seeds it should have.
     """
     out: dict[str, dict[str, str]] = {}
@@ -65,7 +109,7 @@ def budget_markdown(
         cells = out.setdefault(_row_label(r), {})
         n = expected_seeds[r["cell"]]
         cells[budget_label(r["budget"], unit)] = (
-            mean_std(r["success_mean"], r["success_std"], r["seeds"], n)
+            mean_std(r["success_mean"], r["success_std"], r["seeds"], n, _interval(r))
             + " / "
             + mean_std(r["completion_mean"], r["completion_std"])
         )
@@ -75,7 +119,13 @@ def budget_markdown(
             out[_row_label(r)]["final"] = "no runs"
             continue
         out.setdefault(_row_label(r), {})["final"] = (
-            mean_std(r["success_mean"], r["success_std"], r["seeds"], expected_seeds[r["cell"]])
+            mean_std(
+                r["success_mean"],
+                r["success_std"],
+                r["seeds"],
+                expected_seeds[r["cell"]],
+                _interval(r),
+            )
             + " / "
             + mean_std(r["completion_mean"], r["completion_std"])
             + f" at {r['final_iteration']:,}"
@@ -95,7 +145,8 @@ def final_markdown(final: pd.DataFrame) -> str:
             "seeds": r["seeds"],
             "iterations": f"{r['final_iteration']:,}",
             "wall time": wall_label(r["wall_time_s"]),
-            "final success": mean_std(r["success_mean"], r["success_std"]),
+            "env steps": f"{r['env_steps']:,.0f}" if "env_steps" in r else "n/a",
+            "final success": mean_std(r["success_mean"], r["success_std"], interval=_interval(r)),
             "final completion": mean_std(r["completion_mean"], r["completion_std"]),
             "best seed-mean success": "n/a"
             if math.isnan(r["best_success"])

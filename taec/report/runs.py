@@ -20,7 +20,7 @@ from taec.params import Params
 
 __all__ = ["CellSpec", "CellRuns", "expected_cells", "load_cell", "seed_mean_curve"]
 
-_CURVE_COLUMNS = ("iteration", "wall_time_s", "success_rate", "road_completion")
+_CURVE_COLUMNS = ("iteration", "wall_time_s", "env_steps", "success_rate", "road_completion")
 
 
 @dataclass(frozen=True)
@@ -147,11 +147,12 @@ def seed_mean_curve(runs: CellRuns) -> pd.DataFrame:
 
     Returns:
         One row per common evaluation: ``iteration``, ``wall_time_s`` (seed mean [s]),
-        ``success_rate``, ``road_completion`` (seed means), their ``*_std`` (population
-        std over seeds), their ``*_lo`` / ``*_hi`` (mean -/+ std, clipped to [0, 1]) and
-        ``seeds`` (how many). Empty when no seed loaded.
+        ``env_steps`` (seed mean simulator steps), ``success_rate``, ``road_completion``
+        (seed means), their ``*_std`` (population std over seeds), their ``*_lo`` /
+        ``*_hi`` (mean -/+ std, clipped to [0, 1]) and ``seeds`` (how many). Empty when
+        no seed loaded.
     """
-    cols = ["iteration", "wall_time_s", "success_rate", "road_completion"]
+    cols = ["iteration", "wall_time_s", "env_steps", "success_rate", "road_completion"]
     if not runs.curves:
         return pd.DataFrame(columns=cols)
     common = set.intersection(*(set(c["iteration"]) for c in runs.curves.values()))
@@ -163,8 +164,8 @@ def seed_mean_curve(runs: CellRuns) -> pd.DataFrame:
         ]
     )
     mean, std = stacked.mean(0), stacked.std(0)
-    out = pd.DataFrame({"iteration": its, "wall_time_s": mean[:, 0]})
-    for j, name in enumerate(cols[2:], start=1):
+    out = pd.DataFrame({"iteration": its, "wall_time_s": mean[:, 0], "env_steps": mean[:, 1]})
+    for j, name in enumerate(cols[3:], start=2):
         out[name] = mean[:, j]
         out[f"{name}_std"] = std[:, j]
         out[f"{name}_lo"] = np.clip(mean[:, j] - std[:, j], 0.0, 1.0)

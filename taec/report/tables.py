@@ -5,6 +5,12 @@ population std over the seeds that have a value. A seed has a value at a budget 
 its curve reaches the budget: the policy's figures are those of its last evaluation at or
 before the budget. A budget beyond where a seed's run ended gives no value for that seed
 (``seeds`` counts those that have one) rather than a stale or extrapolated one.
+
+Success rates also carry a 95 % Wilson score interval (``success_lo``, ``success_hi``) of
+the binomial rate pooled over the evaluation episodes behind them: ``seeds x episodes``
+at a budget, ``seeds x window x episodes`` for the final figures. It says how much of a
+gap between two cells evaluation noise alone could make; the seed std says how much the
+seeds differ.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import pandas as pd
 from taec.report.runs import CellRuns
 
 __all__ = [
+    "wilson_interval",
     "value_at_budget",
     "budget_table",
     "final_table",
@@ -39,12 +46,32 @@ def _mean_std(values: Sequence[float]) -> tuple[float, float]:
     return float(v.mean()), float(v.std())
 
 
+def wilson_interval(successes: float, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval of a binomial rate ``successes / n`` (95 % at z = 1.96).
+
+    Returns ``(lo, hi)`` in [0, 1]; ``(nan, nan)`` when ``n`` is 0. Written out because it
+    is four lines and the only statistic the report needs (no statsmodels dependency).
+    """
+    if n <= 0:
+        return float("nan"), float("nan")
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
+
+
+def _wilson_of_rates(rates: Sequence[float], episodes_each: int) -> tuple[float, float]:
+    """Wilson interval of the rates pooled: each rate is over ``episodes_each`` episodes."""
+    n = len(rates) * episodes_each
+    return wilson_interval(float(np.round(np.sum(rates) * episodes_each)), n)
+
+
 def value_at_budget(curve: pd.DataFrame, x: str, budget: float) -> dict[str, float] | None:
     """The success rate and road completion of ``curve`` at ``budget`` of column ``x``.
 
     Args:
         curve: one seed's evaluations (``iteration``, ``wall_time_s``, metrics).
-        x: ``iteration`` (gradient steps) or ``wall_time_s`` [s].
+        x: ``iteration`` (gradient steps), ``wall_time_s`` [s] or ``env_steps``.
         budget: in the unit of ``x``.
 
     Returns:
@@ -57,18 +84,24 @@ def value_at_budget(curve: pd.DataFrame, x: str, budget: float) -> dict[str, flo
     return {m: float(row[m]) for m in _METRICS}
 
 
-def budget_table(cells: Sequence[CellRuns], x: str, budgets: Sequence[float]) -> pd.DataFrame:
-    """Mean and std over seeds at every budget of ``x`` (``iteration`` or ``wall_time_s``).
+def budget_table(
+    cells: Sequence[CellRuns], x: str, budgets: Sequence[float], episodes: int
+) -> pd.DataFrame:
+    """Mean and std over seeds at every budget of ``x`` (``iteration``, ``wall_time_s``
+    or ``env_steps``); each evaluation is over ``episodes`` episodes.
 
     Returns:
         Rows ``kind, cell, scenario, method, budget, success_mean, success_std,
-        completion_mean, completion_std, seeds`` (seeds with a value at that budget).
+        success_lo, success_hi`` (Wilson, module docstring), ``completion_mean,
+        completion_std, seeds`` (seeds with a value at that budget).
     """
     rows = []
     for runs in cells:
         for b in budgets:
             vals = [v for c in runs.curves.values() if (v := value_at_budget(c, x, b))]
-            sm, ss = _mean_std([v["success_rate"] for v in vals])
+            rates = [v["success_rate"] for v in vals]
+            sm, ss = _mean_std(rates)
+            lo, hi = _wilson_of_rates(rates, episodes)
             cm, cs = _mean_std([v["road_completion"] for v in vals])
             rows.append(
                 {
@@ -76,6 +109,8 @@ def budget_table(cells: Sequence[CellRuns], x: str, budgets: Sequence[float]) ->
                     "budget": b,
                     "success_mean": sm,
                     "success_std": ss,
+                    "success_lo": lo,
+                    "success_hi": hi,
                     "completion_mean": cm,
                     "completion_std": cs,
                     "seeds": len(vals),
@@ -84,18 +119,24 @@ def budget_table(cells: Sequence[CellRuns], x: str, budgets: Sequence[float]) ->
     return pd.DataFrame(rows)
 
 
-def final_table(cells: Sequence[CellRuns], window: int) -> pd.DataFrame:
-    """Final figures per cell: each seed's mean over its last ``window`` evaluations.
+def final_table(cells: Sequence[CellRuns], window: int, episodes: int) -> pd.DataFrame:
+    """Final figures per cell: each seed's mean over its last ``window`` evaluations of
+    ``episodes`` episodes each.
 
     Returns:
         Rows ``kind, cell, scenario, method, final_iteration`` (the last iteration all
         seeds reached), ``wall_time_s`` (seed-mean wall time of the whole run [s]),
-        ``success_mean, success_std, completion_mean, completion_std``,
+        ``env_steps`` (seed-mean simulator steps of the whole run),
+        ``success_mean, success_std, success_lo, success_hi`` (Wilson over the
+        seeds x window x episodes), ``completion_mean, completion_std``,
         ``best_success`` (the best evaluation of the seed-mean curve), ``seeds``.
     """
     rows = []
     for runs in cells:
-        sm, ss = _mean_std(runs.final_per_seed(window, "success_rate"))
+        rates = runs.final_per_seed(window, "success_rate")
+        sm, ss = _mean_std(rates)
+        k = min(window, min((len(c) for c in runs.curves.values()), default=0))
+        lo, hi = _wilson_of_rates(rates, k * episodes)
         cm, cs = _mean_std(runs.final_per_seed(window, "road_completion"))
         mean = runs.mean
         rows.append(
@@ -105,8 +146,13 @@ def final_table(cells: Sequence[CellRuns], window: int) -> pd.DataFrame:
                 "wall_time_s": _mean_std(
                     [float(c["wall_time_s"].iloc[-1]) for c in runs.curves.values()]
                 )[0],
+                "env_steps": _mean_std(
+                    [float(c["env_steps"].iloc[-1]) for c in runs.curves.values()]
+                )[0],
                 "success_mean": sm,
                 "success_std": ss,
+                "success_lo": lo,
+                "success_hi": hi,
                 "completion_mean": cm,
                 "completion_std": cs,
                 "best_success": float(mean["success_rate"].max()) if len(mean) else float("nan"),
