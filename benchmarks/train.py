@@ -17,8 +17,10 @@ Part 3 — a real run (:func:`taec.methods.run.train_run`, recordings as in the 
 each method for ``--project-iterations`` iterations, projected to a 10k-iteration run
 under the params' own evaluation schedule (``train.eval_every``, ``eval_episodes``) and
 update ratio, with the share of simulation, learning, evaluation (its simulation
-included), recording and other (SB3, the skill decoder, the replay buffer). Training
-is timed per iteration and evaluation per episode, then each is scaled to 10k.
+included), recording and other (SB3, the skill decoder, the replay buffer). It runs
+without random warm-up (``learning_starts`` 0, as the campaign does), so training time
+scales with the iterations; evaluation is timed per simulator step and projected at
+full-length episodes, an upper bound (a young policy's episodes end early).
 
 Usage: ``PYTHONPATH=. python benchmarks/train.py [--scenario highway] [--iterations 300]
 [--params params.yaml] [--parts 1 2 3]``
@@ -155,6 +157,8 @@ class ExclusiveTimer:
     def __init__(self, absorb: str = "eval") -> None:
         self.acc: dict[str, float] = {}
         self.absorb = absorb
+        self.eval_steps = 0
+        """Simulator steps (``sim`` calls) made inside ``absorb`` calls."""
         self._stack: list[list[Any]] = []  # [category, children's time]
 
     def wrap(self, fn: Callable[..., Any], category: str) -> Callable[..., Any]:
@@ -162,6 +166,7 @@ class ExclusiveTimer:
 
         def wrapper(*args: Any, **kwargs: Any) -> Any:
             absorbed = any(f[0] == self.absorb for f in self._stack)
+            self.eval_steps += absorbed and category == "sim" and fn.__name__ == "step"
             frame: list[Any] = [self.absorb if absorbed else category, 0.0]
             self._stack.append(frame)
             t0 = time.perf_counter()
@@ -202,7 +207,14 @@ def projected_run(params: Params, scenario: str, method: str, iterations: int, d
             "seeds": [0],
         }
     )
-    p = params.model_copy(update={"train": tr})
+    # No random warm-up (the campaign's learning_starts 0): every decision of the measured
+    # run is one that a 10k run makes too, so its time scales with the iterations.
+    sac = params.methods.sac.model_copy(update={"learning_starts": 0})
+    methods = params.methods.model_copy(update={"sac": sac})
+    p = params.model_copy(update={"train": tr, "methods": methods})
+    probe = make_scenario(scenario, p)
+    max_steps = probe.max_steps
+    probe.close()
     patches = [
         (ScenarioEnv, "step", "sim"),
         (ScenarioEnv, "reset", "sim"),
@@ -230,20 +242,25 @@ def projected_run(params: Params, scenario: str, method: str, iterations: int, d
     acc = dict(timer.acc)
     evals = len(result.curve)
     eval_s = acc.pop("eval", 0.0)
-    per_episode = eval_s / (evals * episodes)
     train_parts = {k: acc.get(k, 0.0) for k in ("sim", "learn", "record")}
     train_parts["other"] = wall - eval_s - sum(train_parts.values())
     its = result.metrics["final_iteration"]
     scale = 10_000 / its
     full_evals = 10_000 // params.train.eval_every + 1
     proj = {k: v * scale for k, v in train_parts.items()}
-    proj["eval"] = per_episode * full_evals * params.train.eval_episodes
+    # A young policy's evaluation episodes end early, so the measured cost per episode
+    # understates a trained one's. Project it per simulator step, at full-length episodes
+    # (the time limit): an upper bound.
+    eval_steps = max(timer.eval_steps, 1)
+    per_step = eval_s / eval_steps
+    proj["eval"] = per_step * max_steps * full_evals * params.train.eval_episodes
     total = sum(proj.values())
     shares = "  ".join(f"{k} {v / total:4.0%}" for k, v in proj.items())
     print(
         f"  {method:<13} 10k iterations ≈ {total / 60:5.1f} min   {shares}"
-        f"   (measured {its} it in {wall:.0f} s; {full_evals} evaluations x"
-        f" {params.train.eval_episodes} episodes at {per_episode:.1f} s/episode)"
+        f"   (measured {its} it in {wall:.0f} s with {evals} evaluations of {episodes}"
+        f" episodes; projected {full_evals} x {params.train.eval_episodes} episodes of"
+        f" {max_steps} steps at {per_step * 1000:.1f} ms/step)"
     )
 
 

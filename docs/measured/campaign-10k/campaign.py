@@ -1,0 +1,367 @@
+"""The issue-15 campaign on a small machine, in resumable pieces of one run each.
+
+On a machine that can hold the whole grid for a day, the campaign is one command
+(README, "The equal-budget campaign"):
+
+    dvc exp run -n campaign-10k $(python docs/measured/campaign-10k/campaign.py flags)
+
+This 2-core VM cannot: a session ends after 3 hours and takes everything outside git
+with it, checkpoints included. So this script runs the same grid one ``(cell, seed)`` at
+a time with the same stages and the same params, ``--workers`` at once, and copies each
+finished run's small files (``curve.csv``, ``metrics.json``, ``timing.json``) into
+``--results`` (this directory, in git). A later session skips what is there. The skill
+library and the VAEs are rebuilt where they are needed; on CPU the same params give the
+same bytes, so runs from different sessions share one skill space.
+
+    python docs/measured/campaign-10k/campaign.py plan                # order + estimate
+    python docs/measured/campaign-10k/campaign.py run --root /work/campaign \\
+        --results /work/main/docs/measured/campaign-10k --until 15:30
+    python docs/measured/campaign-10k/campaign.py report              # aggregate stage
+
+Order: seed 0 of every train cell, then seed 1, then seed 2, then the ablation by seed,
+so that the baselines never wait for the end. Run it in a ``git worktree`` on a fixed
+commit; ``jobs.csv`` records each run's commit, start and wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import datetime as dt
+import json
+import shutil
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parents[2]
+PY = sys.executable
+
+# The campaign's changes to params.yaml, as `dvc exp run -S` flags take them. Why each:
+# - one gradient step per decision from one env: the authors' 1 per 50 decisions from 20
+#   envs needs 5M simulator steps per TaEc-RL run (REFERENCE §2b), weeks here;
+# - 10k iterations, evaluated every 1000 (the paper's schedule) on 20 episodes;
+# - every 20th training episode recorded (evaluation episodes always are): under 10 GB;
+# - budgets of the report that these runs reach.
+OVERRIDES: dict[str, object] = {
+    "train.iterations": 10_000,
+    "train.eval_every": 1000,
+    "train.n_envs": 1,
+    "train.checkpoint_every": 1000,
+    "train.executor": "sequential",
+    "methods.sac.train_freq": 1,
+    "methods.sac.gradient_steps": 1,
+    "ablation.iterations": 10_000,
+    "recording.train_every_episodes": 20,
+    "report.iteration_budgets": [2500, 5000, 10_000],
+    "report.wall_time_budgets_s": [300, 600, 1200],
+    "report.env_step_budgets": [10_000, 50_000, 100_000],
+}
+
+# Minutes per 10k-iteration run, two runs at once on this VM, from measured rates
+# (README.md here: 4.5 it/s for a 10-step TaEc-RL decision on the roundabout; the
+# 1-step methods pay 1/10 of its simulation, and T = 20 twice). Used for the plan and
+# for not starting a run that cannot end before --until; jobs.csv has the real times.
+MINUTES = {"taec": 37.0, "sac_constant": 37.0, "flat_taec": 15.0, "sac": 15.0, "ppo": 15.0}
+MINUTES_PER_HORIZON = {1: 15.0, 10: 37.0, 20: 65.0}  # ablation cells (TaEc-RL, highway)
+
+
+@dataclass(frozen=True)
+class Job:
+    """One seed of one cell: a train cell (scenario, method) or an ablation cell (T, z)."""
+
+    kind: str
+    scenario: str
+    method: str
+    seed: int
+    horizon: int
+    latent: int
+
+    @property
+    def name(self) -> str:
+        """``train/highway/taec/seed0`` or ``ablation/T10_z3/seed0``."""
+        if self.kind == "train":
+            return f"train/{self.scenario}/{self.method}/seed{self.seed}"
+        return f"ablation/T{self.horizon}_z{self.latent}/seed{self.seed}"
+
+    @property
+    def run_rel(self) -> Path:
+        """The run's directory relative to a data root (the stages' layout)."""
+        if self.kind == "train":
+            return Path("runs") / self.scenario / self.method / f"seed{self.seed}"
+        return Path("ablation") / f"T{self.horizon}_z{self.latent}" / f"seed{self.seed}"
+
+
+def campaign_params(base: Path = REPO / "params.yaml") -> dict:
+    """params.yaml with :data:`OVERRIDES` applied (nested dict)."""
+    p = yaml.safe_load(base.read_text())
+    for key, value in OVERRIDES.items():
+        node = p
+        *parents, leaf = key.split(".")
+        for k in parents:
+            node = node[k]
+        node[leaf] = copy.deepcopy(value)
+    return p
+
+
+def jobs(p: dict) -> list[Job]:
+    """Every run of the campaign, in launch order (module docstring)."""
+    main_t, main_z = p["vae"]["main_horizon"], p["vae"]["main_latent_dim"]
+    out = [
+        Job("train", s, m, k, main_t, main_z)
+        for k in p["train"]["seeds"]
+        for s in p["scenarios"]["names"]
+        for m in p["methods"]["names"]
+    ]
+    ab = p["ablation"]
+    out += [
+        Job("ablation", ab["scenario"], "taec", k, t, z)
+        for k in ab["seeds"]
+        for t in ab["horizons"]
+        for z in ab["latent_dims"]
+    ]
+    return out
+
+
+def _done(job: Job, results: Path) -> bool:
+    return (results / job.run_rel / "curve.csv").is_file()
+
+
+def _minutes(job: Job) -> float:
+    if job.kind == "ablation":
+        return MINUTES_PER_HORIZON.get(job.horizon, 37.0 * job.horizon / 10)
+    return MINUTES.get(job.method, 37.0)
+
+
+def flags() -> str:
+    """The ``-S`` flags of the one-command campaign."""
+
+    def text(v: object) -> str:
+        return json.dumps(v).replace(" ", "") if isinstance(v, list) else str(v)
+
+    return " ".join(f"-S '{k}={text(v)}'" for k, v in OVERRIDES.items())
+
+
+def plan(results: Path, workers: int) -> None:
+    """Print the remaining jobs in order and the estimated wall time."""
+    todo = [j for j in jobs(campaign_params()) if not _done(j, results)]
+    total = sum(_minutes(j) for j in todo)
+    for j in todo:
+        print(f"{j.name:<40} ~{_minutes(j):.0f} min")
+    print(
+        f"{len(todo)} runs left, {total / 60:.1f} h of runs, ~{total / 60 / workers:.1f} h"
+        f" with {workers} at once"
+    )
+
+
+def _write_params(p: dict, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(p, sort_keys=False))
+    return path
+
+
+def _stage(args: list[str], log: Path) -> None:
+    with log.open("a") as fh:
+        subprocess.run([PY, *args], cwd=REPO, check=True, stdout=fh, stderr=subprocess.STDOUT)
+
+
+def _prerequisites(p: dict, needed: set[tuple[int, int]], root: Path, results: Path) -> None:
+    """Raw trajectories, the libraries and the VAEs the jobs need, under ``root/shared``;
+    their ``metrics.json`` go to ``results`` for the report."""
+    shared, params = root / "shared", _write_params(p, root / "params.yaml")
+    log = root / "prerequisites.log"
+    if not (shared / "raw/trajectories.parquet").is_file():
+        _stage(["stages/generate.py", "--params", str(params), "--out", str(shared / "raw")], log)
+    for t in sorted({t for t, _ in needed}):
+        lib = shared / f"library/T{t}"
+        if not (lib / "skills.parquet").is_file():
+            _stage(
+                [
+                    "stages/library.py",
+                    "--horizon",
+                    str(t),
+                    "--params",
+                    str(params),
+                    "--raw",
+                    str(shared / "raw/trajectories.parquet"),
+                    "--out",
+                    str(lib),
+                ],
+                log,
+            )
+    for t, z in sorted(needed):
+        out = shared / f"vae/T{t}_z{z}"
+        if not (out / "model.pt").is_file():
+            _stage(
+                [
+                    "stages/vae.py",
+                    "--horizon",
+                    str(t),
+                    "--latent",
+                    str(z),
+                    "--params",
+                    str(params),
+                    "--library",
+                    str(shared / f"library/T{t}"),
+                    "--out",
+                    str(out),
+                    "--checkpoint",
+                    str(root / f"ckpt_vae_T{t}_z{z}"),
+                ],
+                log,
+            )
+        _keep(out / "metrics.json", results / f"vae/T{t}_z{z}/metrics.json")
+    for t in sorted({t for t, _ in needed}):
+        _keep(shared / f"library/T{t}/metrics.json", results / f"library/T{t}/metrics.json")
+
+
+def _scenarios(p: dict, root: Path, results: Path) -> None:
+    """The careful driver and the follower on the campaign's scenarios (the ceiling)."""
+    params, log = root / "params.yaml", root / "prerequisites.log"
+    for name in p["scenarios"]["names"]:
+        out = results / f"scenarios/{name}/summary.json"
+        if not out.is_file():
+            tmp = root / f"shared/scenarios/{name}"
+            _stage(
+                ["stages/scenario.py", "--name", name, "--params", str(params), "--out", str(tmp)],
+                log,
+            )
+            _keep(tmp / "summary.json", out)
+
+
+def _keep(src: Path, dest: Path) -> None:
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(src, dest)
+
+
+def _run_job(job: Job, p: dict, root: Path, results: Path) -> float:
+    """Run one job with its stage; copy its small files to ``results``; return wall [s]."""
+    q = copy.deepcopy(p)
+    q["train" if job.kind == "train" else "ablation"]["seeds"] = [job.seed]
+    params = _write_params(q, root / f"params_seed{job.seed}.yaml")
+    data = root / f"seed{job.seed}"  # one data root per seed: a stage replaces a cell's dir
+    data.mkdir(parents=True, exist_ok=True)
+    for d in ("vae", "library"):
+        link = data / d
+        if not link.exists():
+            link.symlink_to(root / "shared" / d)
+    log = root / "logs" / (job.name.replace("/", "_") + ".log")
+    log.parent.mkdir(parents=True, exist_ok=True)
+    if job.kind == "train":
+        args = ["stages/train.py", "--scenario", job.scenario, "--method", job.method]
+    else:
+        args = ["stages/ablation.py", "--horizon", str(job.horizon), "--latent", str(job.latent)]
+    t0 = time.time()
+    _stage([*args, "--params", str(params), "--data", str(data)], log)
+    wall = time.time() - t0
+    dest = results / job.run_rel
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in ("curve.csv", "metrics.json", "timing.json"):
+        shutil.copyfile(data / job.run_rel / name, dest / name)
+    return wall
+
+
+def _commit() -> str:
+    out = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return out.stdout.strip()
+
+
+def run(
+    root: Path,
+    results: Path,
+    workers: int,
+    until: str | None,
+    limit: int | None,
+    scenarios: bool = True,
+) -> None:
+    """Run the remaining jobs in order, ``workers`` at once, none past ``until`` (HH:MM);
+    with ``scenarios``, measure the reference drivers first, beside the first jobs."""
+    p = campaign_params()
+    todo = [j for j in jobs(p) if not _done(j, results)][: limit or None]
+    deadline = None
+    if until:
+        h, m = map(int, until.split(":"))
+        deadline = dt.datetime.now().replace(hour=h, minute=m, second=0, microsecond=0)
+    results.mkdir(parents=True, exist_ok=True)
+    _prerequisites(p, {(j.horizon, j.latent) for j in todo}, root, results)
+    _write_params(p, results / "params.yaml")
+    ledger = results / "jobs.csv"
+    commit = _commit()
+
+    def work(job: Job) -> None:
+        start = dt.datetime.now()
+        if deadline and start + dt.timedelta(minutes=_minutes(job)) > deadline:
+            print(f"skip {job.name}: would not end before {until}", flush=True)
+            return
+        print(f"start {job.name} at {start:%H:%M}", flush=True)
+        wall = _run_job(job, p, root, results)
+        print(f"done  {job.name} in {wall / 60:.1f} min", flush=True)
+        new = not ledger.exists()
+        with ledger.open("a", newline="") as fh:
+            w = csv.writer(fh)
+            if new:
+                w.writerow(["job", "commit", "start", "wall_s", "workers"])
+            w.writerow([job.name, commit, f"{start:%Y-%m-%d %H:%M}", round(wall), workers])
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        ceiling = pool.submit(_scenarios, p, root, results) if scenarios else None
+        list(pool.map(work, todo))
+        if ceiling is not None:
+            ceiling.result()
+
+
+def report(results: Path) -> None:
+    """The aggregate stage on the committed curves (missing runs are named, not skipped)."""
+    params = _write_params(campaign_params(), results / "params.yaml")
+    subprocess.run(
+        [
+            PY,
+            "stages/aggregate.py",
+            "--params",
+            str(params),
+            "--data",
+            str(results),
+            "--out",
+            str(results / "report"),
+        ],
+        cwd=REPO,
+        check=True,
+    )
+
+
+def main() -> None:
+    """Command line (module docstring)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("command", choices=["plan", "run", "report", "flags"])
+    ap.add_argument("--root", type=Path, default=Path("/work/campaign"))
+    ap.add_argument("--results", type=Path, default=HERE)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--until", default=None, help="HH:MM: start no run that would end later")
+    ap.add_argument("--limit", type=int, default=None, help="at most this many runs")
+    ap.add_argument("--no-scenarios", action="store_true", help="skip the reference drivers")
+    a = ap.parse_args()
+    if a.command == "plan":
+        plan(a.results, a.workers)
+    elif a.command == "flags":
+        print(flags())
+    elif a.command == "run":
+        run(a.root, a.results, a.workers, a.until, a.limit, not a.no_scenarios)
+    else:
+        report(a.results)
+
+
+if __name__ == "__main__":
+    main()
