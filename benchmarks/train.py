@@ -150,24 +150,29 @@ def method_speed(params: Params, scenario: str, method: str, iterations: int) ->
 class ExclusiveTimer:
     """Wall time per category, each call's own time only (nested calls are subtracted).
 
-    Everything inside a call of category ``absorb`` (evaluation) counts as that category,
-    so the evaluation's simulation and recording are its own cost.
+    Inside a call of category ``absorb`` (evaluation), a category ``c`` is booked as
+    ``"{absorb}:{c}"`` (``eval:sim``, ``eval:record``), so that the evaluation's
+    simulation and recording stay apart from training's. ``calls`` counts the calls of
+    each booked category and function name (``"eval:sim.step"``).
     """
 
     def __init__(self, absorb: str = "eval") -> None:
         self.acc: dict[str, float] = {}
+        self.calls: dict[str, int] = {}
         self.absorb = absorb
-        self.eval_steps = 0
-        """Simulator steps (``sim`` calls) made inside ``absorb`` calls."""
         self._stack: list[list[Any]] = []  # [category, children's time]
 
     def wrap(self, fn: Callable[..., Any], category: str) -> Callable[..., Any]:
         """``fn``, timed under ``category``."""
 
         def wrapper(*args: Any, **kwargs: Any) -> Any:
-            absorbed = any(f[0] == self.absorb for f in self._stack)
-            self.eval_steps += absorbed and category == "sim" and fn.__name__ == "step"
-            frame: list[Any] = [self.absorb if absorbed else category, 0.0]
+            absorbed = category != self.absorb and any(
+                f[0].split(":")[0] == self.absorb for f in self._stack
+            )
+            booked = f"{self.absorb}:{category}" if absorbed else category
+            key = f"{booked}.{fn.__name__}"
+            self.calls[key] = self.calls.get(key, 0) + 1
+            frame: list[Any] = [booked, 0.0]
             self._stack.append(frame)
             t0 = time.perf_counter()
             try:
@@ -177,7 +182,7 @@ class ExclusiveTimer:
                 self._stack.pop()
                 if self._stack:
                     self._stack[-1][1] += dt
-                self.acc[frame[0]] = self.acc.get(frame[0], 0.0) + dt - frame[1]
+                self.acc[booked] = self.acc.get(booked, 0.0) + dt - frame[1]
 
         return wrapper
 
@@ -217,7 +222,7 @@ def projected_run(params: Params, scenario: str, method: str, iterations: int, d
     probe.close()
     patches = [
         (ScenarioEnv, "step", "sim"),
-        (ScenarioEnv, "reset", "sim"),
+        (ScenarioEnv, "reset", "reset"),
         (SharedFeaturesSAC, "train", "learn"),
         (PPO, "train", "learn"),
         (run_mod.EvalEveryIterations, "evaluate_now", "eval"),
@@ -241,8 +246,14 @@ def projected_run(params: Params, scenario: str, method: str, iterations: int, d
             setattr(cls, name, fn)
     acc = dict(timer.acc)
     evals = len(result.curve)
-    eval_s = acc.pop("eval", 0.0)
-    train_parts = {k: acc.get(k, 0.0) for k in ("sim", "learn", "record")}
+    eval_parts = {k: v for k, v in acc.items() if k.split(":")[0] == "eval"}
+    eval_s = sum(eval_parts.values())
+    eval_reset_s = acc.get("eval:reset", 0.0)
+    train_parts = {
+        "sim": acc.get("sim", 0.0) + acc.get("reset", 0.0),
+        "learn": acc.get("learn", 0.0),
+        "record": acc.get("record", 0.0),
+    }
     train_parts["other"] = wall - eval_s - sum(train_parts.values())
     its = result.metrics["final_iteration"]
     scale = 10_000 / its
@@ -251,16 +262,23 @@ def projected_run(params: Params, scenario: str, method: str, iterations: int, d
     # A young policy's evaluation episodes end early, so the measured cost per episode
     # understates a trained one's. Project it per simulator step, at full-length episodes
     # (the time limit): an upper bound.
-    eval_steps = max(timer.eval_steps, 1)
-    per_step = eval_s / eval_steps
-    proj["eval"] = per_step * max_steps * full_evals * params.train.eval_episodes
+    # Evaluation = a cost per episode (the reset) + a cost per step (simulation, the
+    # policy, recording): each measured, the steps projected at the time limit.
+    eval_steps = max(timer.calls.get("eval:sim.step", 0), 1)
+    eval_episodes = max(timer.calls.get("eval:reset.reset", 0), 1)
+    per_step = (eval_s - eval_reset_s) / eval_steps
+    per_reset = eval_reset_s / eval_episodes
+    proj["eval"] = (per_step * max_steps + per_reset) * full_evals * params.train.eval_episodes
     total = sum(proj.values())
     shares = "  ".join(f"{k} {v / total:4.0%}" for k, v in proj.items())
     print(
         f"  {method:<13} 10k iterations ≈ {total / 60:5.1f} min   {shares}"
         f"   (measured {its} it in {wall:.0f} s with {evals} evaluations of {episodes}"
         f" episodes; projected {full_evals} x {params.train.eval_episodes} episodes of"
-        f" {max_steps} steps at {per_step * 1000:.1f} ms/step)"
+        f" {max_steps} steps at {per_step * 1000:.1f} ms/step + {per_reset * 1000:.0f} ms"
+        f" per reset; evaluation's own split: "
+        + ", ".join(f"{k} {v:.1f} s" for k, v in sorted(eval_parts.items()))
+        + ")"
     )
 
 
