@@ -49,13 +49,21 @@ PY = sys.executable
 #   envs needs 5M simulator steps per TaEc-RL run (REFERENCE §2b), weeks here;
 # - 10k iterations, evaluated every 1000 (the paper's schedule) on 20 episodes;
 # - every 20th training episode recorded (evaluation episodes always are): under 10 GB;
-# - budgets of the report that these runs reach.
+# - budgets of the report that these runs reach;
+# - the authors' skill top speed, 10 m/s (their decoder's clamp, REFERENCE §2b): at 15 m/s
+#   TaEc-RL learned to race into the roundabout's ring, which no skill can follow at that
+#   speed (docs/measured/protocol_probe/). It is the vehicle's limit for every method.
 OVERRIDES: dict[str, object] = {
+    "vehicle.speed_max_mps": 10.0,
+    "speed_profile.v0_mps.max": 10.0,
+    "speed_profile.v0_mps.count": 5,
+    "speed_profile.v_end_mps.max": 10.0,
+    "speed_profile.v_end_mps.count": 5,
+    "diversity.v0_mps": [2.0, 5.0, 8.0],
     "train.iterations": 10_000,
     "train.eval_every": 1000,
     "train.n_envs": 1,
     "train.checkpoint_every": 1000,
-    "train.executor": "sequential",
     "methods.sac.train_freq": 1,
     "methods.sac.gradient_steps": 1,
     "ablation.iterations": 10_000,
@@ -245,6 +253,7 @@ def _run_job(job: Job, p: dict, root: Path, results: Path) -> float:
     """Run one job with its stage; copy its small files to ``results``; return wall [s]."""
     q = copy.deepcopy(p)
     q["train" if job.kind == "train" else "ablation"]["seeds"] = [job.seed]
+    q["train"]["executor"] = "sequential"  # one seed per process: no Ray cluster needed
     params = _write_params(q, root / f"params_seed{job.seed}.yaml")
     data = root / f"seed{job.seed}"  # one data root per seed: a stage replaces a cell's dir
     data.mkdir(parents=True, exist_ok=True)
@@ -286,11 +295,16 @@ def run(
     until: str | None,
     limit: int | None,
     scenarios: bool = True,
+    only: list[str] | None = None,
 ) -> None:
     """Run the remaining jobs in order, ``workers`` at once, none past ``until`` (HH:MM);
-    with ``scenarios``, measure the reference drivers first, beside the first jobs."""
+    with ``scenarios``, measure the reference drivers first, beside the first jobs; with
+    ``only``, just the jobs whose name contains one of them (``roundabout/taec``)."""
     p = campaign_params()
-    todo = [j for j in jobs(p) if not _done(j, results)][: limit or None]
+    todo = [
+        j for j in jobs(p) if not _done(j, results) and (not only or any(o in j.name for o in only))
+    ]
+    todo = todo[: limit or None]
     deadline = None
     if until:
         h, m = map(int, until.split(":"))
@@ -352,13 +366,14 @@ def main() -> None:
     ap.add_argument("--until", default=None, help="HH:MM: start no run that would end later")
     ap.add_argument("--limit", type=int, default=None, help="at most this many runs")
     ap.add_argument("--no-scenarios", action="store_true", help="skip the reference drivers")
+    ap.add_argument("--only", nargs="*", default=None, help="jobs whose name contains one")
     a = ap.parse_args()
     if a.command == "plan":
         plan(a.results, a.workers)
     elif a.command == "flags":
         print(flags())
     elif a.command == "run":
-        run(a.root, a.results, a.workers, a.until, a.limit, not a.no_scenarios)
+        run(a.root, a.results, a.workers, a.until, a.limit, not a.no_scenarios, a.only)
     else:
         report(a.results)
 
