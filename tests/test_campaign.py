@@ -1,0 +1,50 @@
+"""The campaign driver (docs/measured/campaign-10k/campaign.py): its params and its order."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+from taec.params import Params
+from tests.conftest import REPO
+
+
+def _campaign():  # type: ignore[no-untyped-def]
+    path = REPO / "docs/measured/campaign-10k/campaign.py"
+    spec = importlib.util.spec_from_file_location("campaign", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["campaign"] = module  # dataclasses look their module up while defining
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_campaign_params_are_valid_and_say_the_protocol() -> None:
+    c = _campaign()
+    p = Params.model_validate(c.campaign_params())
+    assert p.train.iterations == p.ablation.iterations == 10_000
+    assert p.methods.sac.updates_per_decision(p.train.n_envs) == 1.0
+    assert p.vehicle.speed_max_mps == 10.0 and p.speed_profile.v0_mps.max == 10.0
+    assert 0 < p.recording.train_every_episodes
+    flags = c.flags()
+    for key in c.OVERRIDES:
+        assert f"-S '{key}=" in flags
+
+
+def test_campaign_order_puts_no_baseline_last(tmp_path: Path) -> None:
+    c = _campaign()
+    p = c.campaign_params()
+    jobs = c.jobs(p)
+    cells = len(p["scenarios"]["names"]) * len(p["methods"]["names"])
+    assert len(jobs) == cells * 3 + 3 * len(p["ablation"]["horizons"]) * 4
+    first = jobs[:cells]  # seed 0 of every train cell comes first
+    assert {j.seed for j in first} == {0} and {j.method for j in first} == set(
+        p["methods"]["names"]
+    )
+    assert all(j.kind == "ablation" for j in jobs[cells * 3 :])
+    assert len({j.name for j in jobs}) == len(jobs)
+    done = tmp_path / jobs[0].run_rel
+    done.mkdir(parents=True)
+    (done / "curve.csv").write_text("iteration\n0\n")
+    assert c._done(jobs[0], tmp_path) and not c._done(jobs[1], tmp_path)
