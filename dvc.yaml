@@ -249,6 +249,7 @@ stages:
       - train.n_envs
       - methods.sac
       - methods.ppo
+      - vehicle.speed_max_mps
       - ablation
       - library.horizons
       - vae.latent_dims

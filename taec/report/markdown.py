@@ -26,7 +26,8 @@ def protocol_line(params: Params) -> str:
 
     It names what makes curves of different protocols incomparable: parallel envs,
     SAC gradient steps per decision (and its ``train_freq`` / ``gradient_steps``), batch,
-    the discount per 0.1-s step, α, PPO's rollout, and the evaluation schedule.
+    the discount per 0.1-s step, α, PPO's rollout, the vehicle's top speed (the skill
+    space's too) and the evaluation schedule.
     """
     sac, ppo, tr = params.methods.sac, params.methods.ppo, params.train
     ratio = sac.updates_per_decision(tr.n_envs)
@@ -40,7 +41,8 @@ def protocol_line(params: Params) -> str:
         f"Protocol: {tr.n_envs} env{'s' * (tr.n_envs != 1)}; SAC {ratio:g} gradient steps per"
         f" decision (train_freq {sac.train_freq}, gradient_steps {sac.gradient_steps}),"
         f" batch {sac.batch_size}, {gamma}, {alpha}, lr {sac.lr:g}; PPO n_steps"
-        f" {ppo.n_steps} x {ppo.n_epochs} epochs; evaluation every {tr.eval_every:,}"
+        f" {ppo.n_steps} x {ppo.n_epochs} epochs; top speed {params.vehicle.speed_max_mps:g}"
+        f" m/s; evaluation every {tr.eval_every:,}"
         f" iterations on {tr.eval_episodes} fixed episodes."
     )
 
