@@ -33,6 +33,7 @@ import json
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -310,7 +311,7 @@ def run(
         h, m = map(int, until.split(":"))
         deadline = dt.datetime.now().replace(hour=h, minute=m, second=0, microsecond=0)
     results.mkdir(parents=True, exist_ok=True)
-    _prerequisites(p, {(j.horizon, j.latent) for j in todo}, root, results)
+    lock = threading.Lock()  # one prerequisite build at a time; each job waits for its own
     _write_params(p, results / "params.yaml")
     ledger = results / "jobs.csv"
     commit = _commit()
@@ -320,16 +321,24 @@ def run(
         if deadline and start + dt.timedelta(minutes=_minutes(job)) > deadline:
             print(f"skip {job.name}: would not end before {until}", flush=True)
             return
+        with lock:
+            _prerequisites(p, {(job.horizon, job.latent)}, root, results)
+        start = dt.datetime.now()
         print(f"start {job.name} at {start:%H:%M}", flush=True)
-        wall = _run_job(job, p, root, results)
+        try:
+            wall = _run_job(job, p, root, results)
+        except subprocess.CalledProcessError as err:  # the others go on; its log says why
+            print(f"FAILED {job.name} (exit {err.returncode}): see {root / 'logs'}", flush=True)
+            return
         print(f"done  {job.name} in {wall / 60:.1f} min", flush=True)
-        new = not ledger.exists()
-        with ledger.open("a", newline="") as fh:
+        with lock, ledger.open("a", newline="") as fh:
+            new = fh.tell() == 0
             w = csv.writer(fh)
             if new:
                 w.writerow(["job", "commit", "start", "wall_s", "workers"])
             w.writerow([job.name, commit, f"{start:%Y-%m-%d %H:%M}", round(wall), workers])
 
+    _write_params(p, root / "params.yaml")
     with ThreadPoolExecutor(max_workers=workers) as pool:
         ceiling = pool.submit(_scenarios, p, root, results) if scenarios else None
         list(pool.map(work, todo))
