@@ -29,8 +29,8 @@ _COLOURS = {"taec": "C3", "flat_taec": "C1", "sac": "C0", "sac_constant": "C2", 
 _PANELS = (
     ("iteration", "success_rate", "iterations (gradient steps)", "success rate"),
     ("iteration", "road_completion", "iterations (gradient steps)", "road completion"),
-    ("wall_time_s", "success_rate", "wall time", "success rate"),
-    ("wall_time_s", "road_completion", "wall time", "road completion"),
+    ("wall_time_s", "success_rate", "wall time [s]", "success rate"),
+    ("wall_time_s", "road_completion", "wall time [s]", "road completion"),
     ("env_steps", "success_rate", "environment steps (0.1 s each)", "success rate"),
     ("env_steps", "road_completion", "environment steps (0.1 s each)", "road completion"),
 )

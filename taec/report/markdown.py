@@ -38,7 +38,8 @@ def protocol_line(params: Params) -> str:
     )
     alpha = "α auto-tuned" if sac.ent_coef == "auto" else f"α fixed at {sac.ent_coef:g}"
     return (
-        f"Protocol: {tr.n_envs} env{'s' * (tr.n_envs != 1)}; SAC {ratio:g} gradient steps per"
+        f"Protocol: {tr.n_envs} env{'s' * (tr.n_envs != 1)}; SAC {ratio:g} gradient"
+        f" step{'s' * (ratio != 1)} per"
         f" decision (train_freq {sac.train_freq}, gradient_steps {sac.gradient_steps}),"
         f" batch {sac.batch_size}, {gamma}, {alpha}, lr {sac.lr:g}; PPO n_steps"
         f" {ppo.n_steps} x {ppo.n_epochs} epochs; top speed {params.vehicle.speed_max_mps:g}"
