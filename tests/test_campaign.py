@@ -6,6 +6,8 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import pytest
+
 from taec.params import Params
 from tests.conftest import REPO
 
@@ -48,3 +50,15 @@ def test_campaign_order_puts_no_baseline_last(tmp_path: Path) -> None:
     done.mkdir(parents=True)
     (done / "curve.csv").write_text("iteration\n0\n")
     assert c._done(jobs[0], tmp_path) and not c._done(jobs[1], tmp_path)
+
+
+def test_campaign_refuses_to_mix_params(tmp_path: Path) -> None:
+    c = _campaign()
+    p = c.campaign_params()
+    recorded = tmp_path / "params.yaml"
+    c._write_params(p, recorded)
+    c._same_params_as_before(p, recorded)  # the same: fine
+    q = c.campaign_params()
+    q["vehicle"]["speed_max_mps"] = 15.0
+    with pytest.raises(SystemExit, match="vehicle.speed_max_mps"):
+        c._same_params_as_before(q, recorded)

@@ -278,6 +278,29 @@ def _run_job(job: Job, p: dict, root: Path, results: Path) -> float:
     return wall
 
 
+def _differences(a: object, b: object, key: str = "") -> list[str]:
+    """Dotted keys where two nested params dicts differ."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [
+            d
+            for k in sorted(set(a) | set(b), key=str)
+            for d in _differences(a.get(k), b.get(k), f"{key}.{k}" if key else str(k))
+        ]
+    return [] if a == b else [key]
+
+
+def _same_params_as_before(p: dict, recorded: Path) -> None:
+    """Refuse to add runs made under other params to those already in ``results``."""
+    if not recorded.is_file():
+        return
+    diff = _differences(yaml.safe_load(recorded.read_text()), p)
+    if diff:
+        raise SystemExit(
+            f"campaign params differ from {recorded} at {', '.join(diff[:5])}: the runs"
+            " there were made under those; use another --results to start a new campaign"
+        )
+
+
 def _commit() -> str:
     out = subprocess.run(
         ["git", "rev-parse", "--short", "HEAD"],
@@ -311,6 +334,7 @@ def run(
         h, m = map(int, until.split(":"))
         deadline = dt.datetime.now().replace(hour=h, minute=m, second=0, microsecond=0)
     results.mkdir(parents=True, exist_ok=True)
+    _same_params_as_before(p, results / "params.yaml")
     lock = threading.Lock()  # one prerequisite build at a time; each job waits for its own
     _write_params(p, results / "params.yaml")
     ledger = results / "jobs.csv"
