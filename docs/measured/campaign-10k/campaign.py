@@ -74,11 +74,12 @@ OVERRIDES: dict[str, object] = {
     "report.env_step_budgets": [10_000, 50_000, 100_000],
 }
 
-# Minutes per 10k-iteration run, two runs at once on this VM, from measured rates
-# (README.md here: 4.5 it/s for a 10-step TaEc-RL decision on the roundabout; the
-# 1-step methods pay 1/10 of its simulation, and T = 20 twice). Used for the plan and
-# for not starting a run that cannot end before --until; jobs.csv has the real times.
-MINUTES = {"taec": 37.0, "sac_constant": 37.0, "flat_taec": 15.0, "sac": 15.0, "ppo": 15.0}
+# Minutes per 10k-iteration run, two runs at once on this VM (README.md here): the first
+# estimate from the probes' rates, then corrected by jobs.csv (highway, 2026-12-17:
+# taec 34.5, sac_constant 33.3, flat_taec 17.6, sac 14.8, ppo ~29). T = 20 is estimated
+# at twice T = 10's simulation. Used for the plan and for not starting a run that cannot
+# end before --until.
+MINUTES = {"taec": 35.0, "sac_constant": 35.0, "flat_taec": 18.0, "sac": 15.0, "ppo": 30.0}
 MINUTES_PER_HORIZON = {1: 15.0, 10: 37.0, 20: 65.0}  # ablation cells (TaEc-RL, highway)
 
 
