@@ -168,6 +168,7 @@ stages:
       - train.iterations
       - train.eval_every
       - train.eval_episodes
+      - train.n_envs
       - recording
     outs:
       - data/runs/${item.scenario}/${item.method}:
@@ -211,6 +212,7 @@ stages:
       - methods.overrides.taec
       - train.eval_every
       - train.eval_episodes
+      - train.n_envs
       - ablation
       - recording
     outs:

@@ -73,6 +73,7 @@ TINY: dict[str, Any] = {
         "iterations": 20,
         "eval_every": 10,
         "eval_episodes": 1,
+        "n_envs": 1,
         "checkpoint_every": 10,
         "executor": "sequential",
     },
