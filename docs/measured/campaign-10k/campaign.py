@@ -187,46 +187,33 @@ def _prerequisites(p: dict, needed: set[tuple[int, int]], root: Path, results: P
     their ``metrics.json`` go to ``results`` for the report."""
     shared, params = root / "shared", _write_params(p, root / "params.yaml")
     log = root / "prerequisites.log"
-    if not (shared / "raw/trajectories.parquet").is_file():
-        _stage(["stages/generate.py", "--params", str(params), "--out", str(shared / "raw")], log)
+    raw = shared / "raw/trajectories.parquet"
+
+    def build(target: Path, stage: str, *args: object) -> None:  # once: skip what exists
+        if not target.is_file():
+            _stage([f"stages/{stage}.py", *map(str, args), "--params", str(params)], log)
+
+    build(raw, "generate", "--out", shared / "raw")
     for t in sorted({t for t, _ in needed}):
         lib = shared / f"library/T{t}"
-        if not (lib / "skills.parquet").is_file():
-            _stage(
-                [
-                    "stages/library.py",
-                    "--horizon",
-                    str(t),
-                    "--params",
-                    str(params),
-                    "--raw",
-                    str(shared / "raw/trajectories.parquet"),
-                    "--out",
-                    str(lib),
-                ],
-                log,
-            )
+        build(lib / "skills.parquet", "library", "--horizon", t, "--raw", raw, "--out", lib)
     for t, z in sorted(needed):
         out = shared / f"vae/T{t}_z{z}"
-        if not (out / "model.pt").is_file():
-            _stage(
-                [
-                    "stages/vae.py",
-                    "--horizon",
-                    str(t),
-                    "--latent",
-                    str(z),
-                    "--params",
-                    str(params),
-                    "--library",
-                    str(shared / f"library/T{t}"),
-                    "--out",
-                    str(out),
-                    "--checkpoint",
-                    str(root / f"ckpt_vae_T{t}_z{z}"),
-                ],
-                log,
-            )
+        ckpt = root / f"ckpt_vae_T{t}_z{z}"
+        build(
+            out / "model.pt",
+            "vae",
+            "--horizon",
+            t,
+            "--latent",
+            z,
+            "--library",
+            shared / f"library/T{t}",
+            "--out",
+            out,
+            "--checkpoint",
+            ckpt,
+        )
         _keep(out / "metrics.json", results / f"vae/T{t}_z{z}/metrics.json")
     for t in sorted({t for t, _ in needed}):
         _keep(shared / f"library/T{t}/metrics.json", results / f"library/T{t}/metrics.json")
