@@ -1,12 +1,14 @@
-"""Benchmark: env.step/s of stock highway-env vs ``use_fast_road``, same run.
+"""Benchmark: env.step/s of stock highway-env vs ``use_fast_road`` (+ scalar IDM), same run.
 
 For highway-v0, roundabout-v1 and intersection-v2 (each in its own subprocess:
 IntersectionEnv edits IDMVehicle class attributes process-wide), a stock env and a fast
 env, both ``"observation": {"type": "Kinematics"}``, ContinuousAction with speed range
 [0, 15] m/s, simulation = policy = 10 Hz and the scenario's default traffic, are reset
 with the same seeds and stepped in lockstep with the same random actions (normalised
-acceleration in [-0.3, 0.6], steering in [-0.05, 0.05]); resets are not timed. Prints
-env.step/s, the simulation's own ms per step (``_simulate``) and the fast/stock ratios.
+acceleration in [-0.3, 0.6], steering in [-0.05, 0.05]); resets are not timed. A third
+env, ``+scalar``, is the fast env whose NPCs are :class:`taec.envs.scalar_idm.ScalarIDMVehicle`
+(what our scenarios use). Prints env.step/s, the simulation's own ms per step
+(``_simulate``) and the ratios to stock.
 
     python benchmarks/road.py             # all three, one subprocess each
     python benchmarks/road.py highway-v0  # one scenario, in this process
@@ -26,12 +28,13 @@ REPO = Path(__file__).resolve().parents[1]
 SCENARIOS = {"highway-v0": 300, "roundabout-v1": 600, "intersection-v2": 400}  # timed steps
 
 
-def _make(scenario: str) -> Any:
+def _make(scenario: str, **extra: Any) -> Any:
     import highway_env  # noqa: F401
 
     from taec.envs.scenarios import stock_env
 
     config = {
+        **extra,
         "action": {"type": "ContinuousAction", "speed_range": [0.0, 15.0]},
         "observation": {"type": "Kinematics"},
         "simulation_frequency": 10,
@@ -61,11 +64,16 @@ def bench(scenario: str, steps: int) -> str:
 
     from taec.envs.fast_road import use_fast_road
 
-    stock, fast = _make(scenario), _make(scenario)
-    use_fast_road(fast)
-    sim = {"stock": _time_simulate(stock), "fast": _time_simulate(fast)}
-    envs = {"stock": stock, "fast": fast}
-    wall = {"stock": 0.0, "fast": 0.0}
+    scalar_npcs = {"other_vehicles_type": "taec.envs.scalar_idm.ScalarIDMVehicle"}
+    envs = {
+        "stock": _make(scenario),
+        "fast": _make(scenario),
+        "+scalar": _make(scenario, **scalar_npcs),
+    }
+    use_fast_road(envs["fast"])
+    use_fast_road(envs["+scalar"])
+    sim = {k: _time_simulate(env) for k, env in envs.items()}
+    wall = dict.fromkeys(envs, 0.0)
     rng = np.random.default_rng(0)
     seed = 0
     for env in envs.values():
@@ -84,12 +92,13 @@ def bench(scenario: str, steps: int) -> str:
                 env.reset(seed=seed)
     sps = {k: steps / v for k, v in wall.items()}
     ms = {k: 1e3 * v[0] / steps for k, v in sim.items()}
-    return (
-        f"{scenario:16s} stock {sps['stock']:6.1f} step/s (sim {ms['stock']:5.2f} ms)   "
-        f"fast {sps['fast']:6.1f} step/s (sim {ms['fast']:5.2f} ms)   "
-        f"env x{sps['fast'] / sps['stock']:4.2f}   sim x{ms['stock'] / ms['fast']:4.2f}"
-        f"   ({steps} steps, {seed} resets)"
-    )
+    parts = [f"{scenario:16s} stock {sps['stock']:6.1f} step/s (sim {ms['stock']:5.2f} ms)"]
+    for k in ("fast", "+scalar"):
+        parts.append(
+            f"{k} {sps[k]:6.1f} step/s (sim {ms[k]:5.2f} ms, env x{sps[k] / sps['stock']:4.2f},"
+            f" sim x{ms['stock'] / ms[k]:4.2f})"
+        )
+    return "   ".join(parts) + f"   ({steps} steps, {seed} resets)"
 
 
 def main() -> None:

@@ -11,9 +11,10 @@ import torch
 from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.logger import configure
+from stable_baselines3.common.preprocessing import preprocess_obs
 
 from taec.methods.common import BevSpeedExtractor
-from taec.methods.sac_shared import SharedFeaturesSAC
+from taec.methods.sac_shared import SharedFeaturesSAC, preprocess_batch
 
 
 class _RandomBev(gym.Env):
@@ -96,3 +97,22 @@ def test_needs_a_shared_encoder() -> None:
             policy_kwargs={"features_extractor_class": BevSpeedExtractor},
             device="cpu",
         )
+
+
+def test_preprocess_batch_equals_sb3_and_leaves_the_batch_alone() -> None:
+    space = _RandomBev.observation_space
+    rng = np.random.default_rng(0)
+    batch = {
+        "bev": torch.as_tensor(rng.integers(0, 256, (8, 5, 32, 32), dtype=np.uint8)),
+        "speed": torch.as_tensor(rng.uniform(0, 15, (8, 1)).astype(np.float32)),
+    }
+    before = {k: v.clone() for k, v in batch.items()}
+    for normalize in (True, False):
+        ours = preprocess_batch(batch, space, normalize)
+        sb3 = preprocess_obs(batch, space, normalize_images=normalize)
+        assert isinstance(ours, dict) and isinstance(sb3, dict)
+        for key in sb3:
+            assert ours[key].dtype == sb3[key].dtype == torch.float32
+            assert torch.equal(ours[key], sb3[key]), key
+    for key, value in batch.items():
+        assert torch.equal(value, before[key])

@@ -72,9 +72,10 @@ from typing import Any
 import numpy as np
 from highway_env.road.lane import AbstractLane, CircularLane, SineLane, StraightLane
 from highway_env.road.road import LaneIndex, Road, RoadNetwork
-from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Landmark
+
+from taec.envs.scalar_idm import ScalarIDMVehicle
 
 __all__ = [
     "RuleVehicle",
@@ -725,11 +726,12 @@ def idm_acceleration(
     return acc
 
 
-class RuleVehicle(IDMVehicle):
+class RuleVehicle(ScalarIDMVehicle):
     """highway-env's IDM/MOBIL car whose longitudinal control follows :class:`TrafficRules`.
 
     Lateral control and lane changes are stock. Without rules on its road it behaves
-    as stock IDM, except that it never reverses.
+    as stock IDM (:class:`~taec.envs.scalar_idm.ScalarIDMVehicle`: the same numbers,
+    faster), except that it never reverses.
     """
 
     def act(self, action: dict | str | None = None) -> None:
