@@ -24,16 +24,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-import torch
 from tqdm import tqdm
 
 from taec.kinematics import Bicycle, rollout_np
 from taec.library import Skills
 from taec.params import DiversityParams, VehicleParams
-from taec.vae import SkillVAE
+
+if TYPE_CHECKING:  # torch (via the VAE) is imported where the decoder is sampled: the
+    # library stage uses only the numpy parts, and importing torch costs it 2-4 s
+    from taec.vae import SkillVAE
 
 __all__ = [
     "ReferenceSet",
@@ -287,6 +289,8 @@ def decoder_skills(
     Returns:
         ``(controls (M, T, 2), states (M, T + 1, 4))``, float64, heading not wrapped.
     """
+    import torch  # here, not at the top: see the TYPE_CHECKING import
+
     bike = Bicycle.from_params(vehicle)
     t = model.config.horizon
     m = latents.shape[0]

@@ -17,11 +17,15 @@ metres, radians and m/s; controls are (acceleration [m/s^2], steering [rad]).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 
 from taec.params import VehicleParams
+
+if TYPE_CHECKING:  # the torch functions import it themselves: the library stage needs
+    # only the numpy bicycle, and importing torch costs a stage process 2-4 s
+    import torch
 
 __all__ = ["Bicycle", "rollout_np", "step_torch", "rollout_torch", "feasible_accel_bounds"]
 
@@ -86,6 +90,8 @@ def rollout_np(state0: np.ndarray, controls: np.ndarray, model: Bicycle) -> np.n
 
 def step_torch(state: torch.Tensor, control: torch.Tensor, model: Bicycle) -> torch.Tensor:
     """One differentiable step: ``(batch, 4)`` state, ``(batch, 2)`` control -> ``(batch, 4)``."""
+    import torch
+
     x, y, h, v = state.unbind(-1)
     a = control[..., 0].clamp(-model.accel_max_mps2, model.accel_max_mps2)
     d = control[..., 1].clamp(-model.steer_max_rad, model.steer_max_rad)
@@ -106,6 +112,8 @@ def step_torch(state: torch.Tensor, control: torch.Tensor, model: Bicycle) -> to
 
 def rollout_torch(state0: torch.Tensor, controls: torch.Tensor, model: Bicycle) -> torch.Tensor:
     """Differentiable :func:`rollout_np`: ``(B, 4)``, ``(B, T, 2)`` -> ``(B, T + 1, 4)``."""
+    import torch
+
     states = [state0]
     for k in range(controls.shape[1]):
         states.append(step_torch(states[-1], controls[:, k], model))
@@ -119,6 +127,8 @@ def feasible_accel_bounds(v: torch.Tensor, model: Bicycle) -> tuple[torch.Tensor
     hi = min(a_max, (v_max - v) / dt). A control inside it never triggers highway-env's
     speed clip, so the decoded skill and the simulator agree exactly.
     """
+    import torch
+
     lo = torch.clamp((model.speed_min_mps - v) / model.dt_s, min=-model.accel_max_mps2)
     hi = torch.clamp((model.speed_max_mps - v) / model.dt_s, max=model.accel_max_mps2)
     return torch.minimum(lo, hi), hi
