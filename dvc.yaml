@@ -1,4 +1,5 @@
 # The taec pipeline. `make repro` validates params.yaml, then runs `dvc repro`.
+# Each stage lists every taec module it can run (tests/test_dvc_deps.py checks it).
 # Stages track the params they read (`params:`), not taec/params.py: a schema change
 # (a new key elsewhere) must not rerun a day of training. Every key a stage reads is
 # spelled out in params.yaml, so no default in taec/params.py changes a result unseen.
@@ -38,6 +39,8 @@ stages:
       - taec/library.py
       - taec/plots.py
       - taec/compose.py
+      - taec/lattice.py
+      - taec/speed_profile.py
       - taec/io.py
       - taec/diversity.py
       - taec/kinematics.py
@@ -79,6 +82,9 @@ stages:
       - taec/vae_plots.py
       - taec/kinematics.py
       - taec/library.py
+      - taec/compose.py
+      - taec/lattice.py
+      - taec/speed_profile.py
       - taec/io.py
       - taec/diversity.py
       - taec/plots.py
@@ -116,6 +122,8 @@ stages:
       - stages/scenario.py
       - taec/envs
       - taec/recording
+      - taec/io.py
+      - taec/plots.py
     params:
       - vehicle
       - scenarios
@@ -148,6 +156,8 @@ stages:
       - taec/executor.py
       - taec/vae.py
       - taec/kinematics.py
+      - taec/io.py
+      - taec/plots.py
     params:
       - seed
       - vehicle
@@ -199,6 +209,8 @@ stages:
       - taec/executor.py
       - taec/vae.py
       - taec/kinematics.py
+      - taec/io.py
+      - taec/plots.py
     params:
       - seed
       - vehicle
@@ -236,6 +248,8 @@ stages:
     deps:
       - stages/aggregate.py
       - taec/report
+      - taec/io.py
+      - taec/plots.py
       - data/runs
       - data/ablation
       - data/library
