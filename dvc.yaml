@@ -248,6 +248,11 @@ stages:
     deps:
       - stages/aggregate.py
       - taec/report
+      - taec/methods       # the method registry: labels and colours
+      - taec/envs
+      - taec/recording
+      - taec/vae.py
+      - taec/kinematics.py
       - taec/io.py
       - taec/plots.py
       - data/runs

@@ -14,8 +14,8 @@ import argparse
 import os
 from pathlib import Path
 
-from taec.methods.agents import SKILL_METHODS
 from taec.methods.experiment import Cell, run_cell
+from taec.methods.registry import method_spec
 from taec.params import load_params_or_exit
 
 
@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
         run_dir=d / "runs" / s / m,
         summary_dir=d / "summary" / "train" / s / m,
         checkpoint_root=d / "checkpoints" / "train" / s / m,
-        vae_path=vae if m in SKILL_METHODS else None,
+        vae_path=vae if method_spec(m).needs_vae else None,
     )
     run_cell(cell, params, address=os.environ.get("RAY_ADDRESS", "local"))
     return 0

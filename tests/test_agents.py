@@ -149,3 +149,40 @@ def test_sac_methods_use_one_encoding_per_batch(setting) -> None:  # type: ignor
     model = make_agent("taec", env, vae, p, seed=0, device="cpu").model
     assert isinstance(model, SharedFeaturesSAC)
     assert model.actor.features_extractor is model.critic.features_extractor
+
+
+def test_the_registry_is_the_one_method_list() -> None:
+    from taec.methods.registry import REGISTRY, SKILL_METHODS, method_spec
+    from taec.params import MethodParams
+    from taec.report.figures import METHOD_LABELS
+
+    assert list(REGISTRY) == MethodParams().names  # params' Literal list, same order
+    assert set(METHOD_LABELS) == set(REGISTRY)
+    assert SKILL_METHODS == ("taec", "flat_taec")
+    assert len({s.colour for s in REGISTRY.values()}) == len(REGISTRY)
+    with pytest.raises(ValueError, match="accepted: taec, flat_taec, sac, sac_constant, ppo"):
+        method_spec("dqn")
+
+
+@pytest.mark.parametrize(
+    "method, steps, learner",
+    [
+        ("taec", 10, "SharedFeaturesSAC"),
+        ("flat_taec", 1, "SharedFeaturesSAC"),
+        ("sac", 1, "SharedFeaturesSAC"),
+        ("sac_constant", 10, "SharedFeaturesSAC"),
+        ("ppo", 1, "PPO"),
+    ],
+)
+def test_each_entry_decides_steps_and_learner(
+    setting, method: str, steps: int, learner: str
+) -> None:  # type: ignore[no-untyped-def]
+    from taec.methods.agents import steps_per_decision
+    from taec.methods.registry import method_spec
+
+    p, vae, _ = setting
+    assert steps_per_decision(method, vae, p) == steps
+    assert method_spec(method).learner.cls.__name__ == learner
+    if method_spec(method).needs_vae:
+        with pytest.raises(ValueError, match="needs the skill VAE"):
+            method_env(method, make_scenario("highway", p), None, p)

@@ -15,7 +15,8 @@ Every learner uses one encoder for the Dict observation, shared between actor an
 default; ``nature`` = SB3's default ``CombinedExtractor`` with NatureCNN, for comparison),
 and counts iterations with :class:`~taec.methods.common.GradientStepCounter`. The SAC
 methods use :class:`~taec.methods.sac_shared.SharedFeaturesSAC`, SB3's update with one
-encoding per batch.
+encoding per batch. Each method's entry (label, wrapper, learner) is in
+:mod:`taec.methods.registry`.
 """
 
 from __future__ import annotations
@@ -25,14 +26,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
-from stable_baselines3 import PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from taec.methods.common import BevSpeedExtractor, GradientStepCounter
-from taec.methods.sac_shared import SharedFeaturesSAC
-from taec.methods.skill_env import ActionRepeatWrapper, LatentSkillWrapper
+from taec.methods.registry import METHODS, SKILL_METHODS, method_spec
 from taec.params import Params
 from taec.vae import SkillVAE
 
@@ -46,9 +45,6 @@ __all__ = [
     "make_agent",
 ]
 
-METHODS = ("taec", "flat_taec", "sac", "sac_constant", "ppo")
-SKILL_METHODS = ("taec", "flat_taec")  # the methods that decode latents with the VAE
-
 
 @dataclass
 class Agent:
@@ -61,31 +57,15 @@ class Agent:
 
 
 def method_env(method: str, scenario: gym.Env, vae: SkillVAE | None, params: Params) -> gym.Env:
-    """Wrap ``scenario`` for ``method``; latent methods need the frozen ``vae``.
-
-    SAC-constant holds each control for T = ``vae.main_horizon`` steps.
-    """
-    if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}; accepted: {', '.join(METHODS)}")
-    box = params.methods.latent_box
-    if method in SKILL_METHODS:
-        if vae is None:
-            raise ValueError(f"method {method!r} needs the skill VAE")
-        steps = None if method == "taec" else 1
-        return LatentSkillWrapper(scenario, vae, box, execute_steps=steps)
-    if method == "sac_constant":
-        return ActionRepeatWrapper(scenario, params.vae.main_horizon)
-    return scenario
+    """Wrap ``scenario`` for ``method`` (its registry entry); latent methods need the
+    frozen ``vae``. SAC-constant holds each control for T = ``vae.main_horizon`` steps."""
+    return method_spec(method).wrap(scenario, vae, params)
 
 
 def steps_per_decision(method: str, vae: SkillVAE | None, params: Params) -> int:
     """Simulator steps one decision of ``method`` runs: T for ``taec`` (the decoder's
     horizon) and ``sac_constant`` (``vae.main_horizon``), 1 for the others."""
-    if method == "taec":
-        if vae is None:
-            raise ValueError("method 'taec' needs the skill VAE")
-        return int(vae.config.horizon)
-    return params.vae.main_horizon if method == "sac_constant" else 1
+    return method_spec(method).steps(vae, params)
 
 
 def policy_kwargs_for(params: Params) -> dict[str, Any]:
@@ -116,47 +96,10 @@ def make_agent(
     decoder and the learner share the run's cores). The discount per decision is
     ``gamma_step ** steps_per_decision`` unless ``gamma`` is set.
     """
+    spec = method_spec(method)
     scenarios = [scenario] if isinstance(scenario, gym.Env) else list(scenario)
-    envs = [Monitor(method_env(method, s, vae, params)) for s in scenarios]
+    envs = [Monitor(spec.wrap(s, vae, params)) for s in scenarios]
     venv = DummyVecEnv([lambda e=e: e for e in envs])  # type: ignore[misc]
-    policy_kwargs = policy_kwargs_for(params)
-    k = steps_per_decision(method, vae, params)
-    model: BaseAlgorithm
-    if method == "ppo":
-        pp = params.methods.ppo_for(method)
-        model = PPO(
-            "MultiInputPolicy",
-            venv,
-            learning_rate=pp.lr,
-            gamma=pp.decision_gamma(k),
-            n_steps=pp.n_steps,
-            batch_size=pp.batch_size,
-            n_epochs=pp.n_epochs,
-            policy_kwargs=policy_kwargs,
-            seed=seed,
-            device=device,
-        )
-        counter = GradientStepCounter(model.policy.optimizer)
-    else:
-        sp = params.methods.sac_for(method)
-        policy_kwargs["share_features_extractor"] = True
-        ent_coef = f"auto_{sp.initial_ent_coef}" if sp.ent_coef == "auto" else sp.ent_coef
-        model = SharedFeaturesSAC(
-            "MultiInputPolicy",
-            venv,
-            learning_rate=sp.lr,
-            gamma=sp.decision_gamma(k),
-            tau=sp.tau,
-            batch_size=sp.batch_size,
-            buffer_size=sp.buffer_size,
-            learning_starts=sp.learning_starts,
-            train_freq=sp.train_freq,
-            gradient_steps=sp.gradient_steps,
-            ent_coef=ent_coef,
-            target_entropy=sp.target_entropy,
-            policy_kwargs=policy_kwargs,
-            seed=seed,
-            device=device,
-        )
-        counter = GradientStepCounter(model.critic.optimizer)
-    return Agent(method, venv, model, counter)
+    k = spec.steps(vae, params)
+    model = spec.learner.build(method, venv, params, k, policy_kwargs_for(params), seed, device)
+    return Agent(method, venv, model, GradientStepCounter(spec.learner.counted(model)))

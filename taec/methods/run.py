@@ -32,7 +32,6 @@ import gymnasium as gym
 import numpy as np
 import pandas as pd
 import torch
-from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv
 from tqdm import tqdm
@@ -49,7 +48,7 @@ from taec.methods.checkpoint import (
 from taec.methods.common import GradientStepCounter
 from taec.methods.evaluate import eval_seeds, evaluate
 from taec.methods.introspect import entropy_coefficient, state_value
-from taec.methods.sac_shared import SharedFeaturesSAC
+from taec.methods.registry import method_spec
 from taec.params import Params
 from taec.recording.session import RunRecordings
 from taec.vae import SkillVAE
@@ -243,14 +242,13 @@ def _device(params: Params) -> str:
 
 def _resume(agent: Agent, ckpt: Path, env: VecEnv, device: str) -> Agent:
     """The agent of a checkpoint: SB3 model, replay buffer, RNG, iteration counter."""
-    cls = PPO if agent.method == "ppo" else SharedFeaturesSAC
-    model = cls.load(ckpt / "model.zip", env=env, device=device)
+    learner = method_spec(agent.method).learner
+    model = learner.cls.load(ckpt / "model.zip", env=env, device=device)
     model._last_obs = None  # type: ignore[assignment]  # the env restarts with an episode
     restore_buffer(ckpt, model)
     restore_rng(ckpt, model)
     agent.iterations.remove()
-    opt = model.policy.optimizer if agent.method == "ppo" else model.critic.optimizer  # type: ignore[union-attr]
-    counter = GradientStepCounter(opt)
+    counter = GradientStepCounter(learner.counted(model))
     return Agent(agent.method, agent.env, model, counter)
 
 

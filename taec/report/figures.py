@@ -13,19 +13,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from taec.methods.registry import REGISTRY
 from taec.plots import plt, save_figure  # taec.plots selects the Agg backend
 from taec.report.runs import CellRuns
 
 __all__ = ["plot_fig7", "plot_fig10", "METHOD_LABELS"]
 
-METHOD_LABELS = {
-    "taec": "TaEc-RL",
-    "flat_taec": "Flat TaEc-RL",
-    "sac": "SAC",
-    "sac_constant": "SAC-constant",
-    "ppo": "PPO",
-}
-_COLOURS = {"taec": "C3", "flat_taec": "C1", "sac": "C0", "sac_constant": "C2", "ppo": "C4"}
+METHOD_LABELS = {name: spec.label for name, spec in REGISTRY.items()}
+_COLOURS = {name: spec.colour for name, spec in REGISTRY.items()}
 _PANELS = (
     ("iteration", "success_rate", "iterations (gradient steps)", "success rate"),
     ("iteration", "road_completion", "iterations (gradient steps)", "road completion"),
