@@ -186,3 +186,19 @@ def test_each_entry_decides_steps_and_learner(
     if method_spec(method).needs_vae:
         with pytest.raises(ValueError, match="needs the skill VAE"):
             method_env(method, make_scenario("highway", p), None, p)
+
+
+def test_a_decoder_for_another_vehicle_is_refused(setting) -> None:  # type: ignore[no-untyped-def]
+    import dataclasses
+
+    p, vae, env = setting
+    cfg = dataclasses.replace(
+        vae.config, bicycle=dataclasses.replace(vae.config.bicycle, speed_max_mps=10.0)
+    )
+    other = SkillVAE(cfg).eval()
+    for method in ("taec", "flat_taec"):
+        with pytest.raises(ValueError, match=r"speed_max_mps 10.0 \(model\) vs 15.0 \(params\)"):
+            method_env(method, env, other, p)
+    with pytest.raises(ValueError, match=r"dvc repro vae@10-5"):
+        make_agent("taec", env, other, p, seed=0, device="cpu")
+    method_env("taec", env, vae, p)  # the matching decoder passes

@@ -22,7 +22,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
 from taec.methods.sac_shared import SharedFeaturesSAC
-from taec.methods.skill_env import ActionRepeatWrapper, LatentSkillWrapper
+from taec.methods.skill_env import ActionRepeatWrapper, LatentSkillWrapper, check_skill_env
 from taec.params import Params
 from taec.vae import SkillVAE
 
@@ -131,9 +131,11 @@ class MethodSpec:
     steps: Callable[[SkillVAE | None, Params], int]
 
 
-def _decoder(vae: SkillVAE | None, name: str) -> SkillVAE:
+def _decoder(vae: SkillVAE | None, name: str, params: Params) -> SkillVAE:
+    """``vae``, checked against the vehicle of ``params`` (:func:`check_skill_env`)."""
     if vae is None:
         raise ValueError(f"method {name!r} needs the skill VAE")
+    check_skill_env(vae, params)
     return vae
 
 
@@ -155,9 +157,9 @@ REGISTRY: dict[str, MethodSpec] = {
             needs_vae=True,
             learner=SAC_LEARNER,
             wrap=lambda s, vae, p: LatentSkillWrapper(
-                s, _decoder(vae, "taec"), p.methods.latent_box, execute_steps=None
+                s, _decoder(vae, "taec", p), p.methods.latent_box, execute_steps=None
             ),
-            steps=lambda vae, p: int(_decoder(vae, "taec").config.horizon),
+            steps=lambda vae, p: int(_decoder(vae, "taec", p).config.horizon),
         ),
         MethodSpec(
             "flat_taec",
@@ -166,7 +168,7 @@ REGISTRY: dict[str, MethodSpec] = {
             needs_vae=True,
             learner=SAC_LEARNER,
             wrap=lambda s, vae, p: LatentSkillWrapper(
-                s, _decoder(vae, "flat_taec"), p.methods.latent_box, execute_steps=1
+                s, _decoder(vae, "flat_taec", p), p.methods.latent_box, execute_steps=1
             ),
             steps=_one_step,
         ),

@@ -20,10 +20,36 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
+from taec.kinematics import Bicycle
+from taec.params import Params
 from taec.recording.episode import find_recorder
 from taec.vae import SkillVAE
 
-__all__ = ["LatentSkillWrapper", "ActionRepeatWrapper", "skill_to_world"]
+__all__ = ["LatentSkillWrapper", "ActionRepeatWrapper", "skill_to_world", "check_skill_env"]
+
+
+def check_skill_env(vae: SkillVAE, params: Params) -> None:
+    """Raise ValueError unless ``vae`` was trained for the vehicle of ``params``.
+
+    The decoder integrates its controls with the bicycle saved in its model file; the
+    simulator uses ``params.vehicle``. A model trained under other limits (a top speed
+    of 15 m/s against the campaign's 10) would decode skills that the car then does not
+    drive, silently. The error names each differing field and the stage that rebuilds
+    the model. Modelled on SB3's ``check_env``. Returns None.
+    """
+    want = Bicycle.from_params(params.vehicle)
+    have = vae.config.bicycle
+    diff = [
+        f"{k} {getattr(have, k)} (model) vs {getattr(want, k)} (params)"
+        for k in want.__dataclass_fields__
+        if getattr(have, k) != getattr(want, k)
+    ]
+    if diff:
+        t, z = vae.config.horizon, vae.config.latent_dim
+        raise ValueError(
+            f"the skill VAE T{t}_z{z} was trained for another vehicle: {'; '.join(diff)}"
+            f" (rebuild it: dvc repro vae@{t}-{z})"
+        )
 
 
 def skill_to_world(states: np.ndarray, x0: float, y0: float, heading0: float) -> np.ndarray:
