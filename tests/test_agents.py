@@ -72,15 +72,19 @@ def test_method_env_stacks(setting) -> None:  # type: ignore[no-untyped-def]
         method_env("dqn", env, vae, p)
 
 
-def test_learning_curve_rows_every_n_iterations(setting) -> None:  # type: ignore[no-untyped-def]
-    from taec.methods.run import learn_with_curve
+def test_learning_curve_rows_every_n_iterations(setting, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from taec.methods.run import RunSpec, train_run
 
-    p, vae, env = setting
-    agent = make_agent("taec", env, vae, p, seed=0, device="cpu")
-    eval_scenario = make_scenario("highway", p)  # its own instance: never the training env
-    eval_env = method_env("taec", eval_scenario, vae, p)
-    curve = learn_with_curve(agent, eval_env, iterations=20, eval_every=10, episodes=1)
-    eval_scenario.close()
+    p, vae, _ = setting
+    vae.save(tmp_path / "model.pt")
+    tr = p.train.model_copy(
+        update={"eval_every": 10, "eval_episodes": 1, "checkpoint_every": 10**9}
+    )
+    p = p.model_copy(
+        update={"train": tr, "recording": p.recording.model_copy(update={"enabled": False})}
+    )
+    spec = RunSpec("highway", "taec", 0, 20, str(tmp_path / "ckpt"), str(tmp_path / "model.pt"))
+    curve = train_run(spec, p, progress=False).curve
     assert [r["iteration"] for r in curve] == [0, 10, 20]
     assert curve[0]["env_steps"] == 0
     assert all(b["env_steps"] > a["env_steps"] for a, b in zip(curve, curve[1:], strict=False))

@@ -53,7 +53,7 @@ from taec.params import Params
 from taec.recording.session import RunRecordings
 from taec.vae import SkillVAE
 
-__all__ = ["RunSpec", "RunResult", "EvalEveryIterations", "learn_with_curve", "train_run"]
+__all__ = ["RunSpec", "RunResult", "EvalEveryIterations", "train_run"]
 
 CURVE_COLUMNS = (
     "iteration",
@@ -202,21 +202,6 @@ class EvalEveryIterations(BaseCallback):
             every = self.checkpoint_every or 1
             self._next_ckpt = (count // every + 1) * every
         return count < self.iterations
-
-
-def learn_with_curve(
-    agent: Agent, eval_env: gym.Env, iterations: int, eval_every: int, episodes: int
-) -> list[dict[str, Any]]:
-    """Train ``agent`` until ``iterations`` gradient steps; return the learning curve.
-
-    ``eval_env`` must be its own env instance (same scenario and method wrapper), never
-    the training env: evaluating resets it. No checkpoints (see :func:`train_run`).
-    """
-    cb = EvalEveryIterations(agent, eval_env, iterations, eval_every, episodes)
-    agent.model.learn(total_timesteps=10**12, callback=cb)
-    if cb.curve[-1]["iteration"] < agent.iterations.count:
-        cb.evaluate_now()
-    return cb.curve
 
 
 def run_fingerprint(spec: RunSpec, params: Params) -> str:
