@@ -20,7 +20,15 @@ from typing import Any, Literal, Self, get_args
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 __all__ = [
     "GridRange",
@@ -64,7 +72,7 @@ class ParamsError(ValueError):
 class _Strict(BaseModel):
     """Base model: unknown keys are errors, values are not coerced across types."""
 
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
 
 
 class GridRange(_Strict):
@@ -91,6 +99,16 @@ class GridRange(_Strict):
     def values(self) -> np.ndarray:
         """Return the grid values, shape ``(count,)``, float64."""
         return np.linspace(self.min, self.max, self.count)
+
+
+def _no_repeats(values: list[int], what: str) -> list[int]:
+    """``values`` unchanged; ParamsError naming the first repeated one otherwise."""
+    seen: set[int] = set()
+    for i, v in enumerate(values):
+        if v in seen:
+            raise ParamsError(f"must not repeat a {what} ({v} appears twice)", key=f"[{i}]")
+        seen.add(v)
+    return values
 
 
 class _FloatsAccepted(_Strict):
@@ -612,6 +630,21 @@ class TrainParams(_FloatsAccepted):
     device: Literal["auto", "cpu", "cuda"] = "auto"
     """Torch device of the learners; ``auto``: CUDA when present."""
 
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, seeds: list[int]) -> list[int]:
+        return _no_repeats(seeds, "seed")
+
+    @model_validator(mode="after")
+    def _budgets(self) -> Self:
+        for name in ("eval_every", "checkpoint_every"):
+            if getattr(self, name) > self.iterations:
+                raise ParamsError(
+                    f"{getattr(self, name)} exceeds train.iterations = {self.iterations}",
+                    key=name,
+                )
+        return self
+
 
 class AblationParams(_FloatsAccepted):
     """TaEc-RL over skill horizon x latent size (paper Sec. IV ablation)."""
@@ -622,6 +655,12 @@ class AblationParams(_FloatsAccepted):
     seeds: list[int] = Field(default_factory=lambda: [0, 1, 2], min_length=1)
     iterations: int = Field(100_000, ge=1)
     """Gradient steps per run; evaluation and checkpoints follow ``train``."""
+
+    @field_validator("seeds", "horizons", "latent_dims")
+    @classmethod
+    def _unique(cls, values: list[int], info: ValidationInfo) -> list[int]:
+        what = {"seeds": "seed", "horizons": "horizon", "latent_dims": "latent size"}
+        return _no_repeats(values, what[str(info.field_name)])
 
 
 class RecordingParams(_FloatsAccepted):
@@ -701,6 +740,12 @@ class Params(_Strict):
 
     @model_validator(mode="after")
     def _cross(self) -> Self:
+        if self.train.eval_every > self.ablation.iterations:
+            raise ParamsError(
+                f"{self.ablation.iterations} is below train.eval_every = {self.train.eval_every}"
+                " (the ablation evaluates on train's schedule)",
+                key="ablation.iterations",
+            )
         steps = self.speed_profile.horizon_s / self.vehicle.dt_s
         if abs(steps - round(steps)) > 1e-9:
             raise ParamsError(
@@ -846,14 +891,48 @@ def params_hash(params: Params, sections: set[str]) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+class _DuplicateKey(ValueError):
+    """A mapping names one key twice (YAML would keep the last value silently)."""
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's SafeLoader, refusing a key that a mapping repeats.
+
+    Hand-written because PyYAML has no option for it: ``safe_load`` keeps the last
+    value, so ``iterations:`` written twice would silently train the second budget.
+    """
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)  # type: ignore[no-untyped-call]
+            line = key_node.start_mark.line + 1
+            if not isinstance(key, str | int | float | bool):
+                continue  # a complex key: SafeLoader's own checks apply
+            if key in seen:
+                raise _DuplicateKey(
+                    f"key {key!r} appears twice in one mapping (lines {seen[key]} and {line})"
+                )
+            seen[key] = line
+        return super().construct_mapping(node, deep=deep)
+
+
 def load_params(path: str | Path = "params.yaml") -> Params:
     """Parse and validate ``path``; raise :class:`ParamsError` with one line on any problem."""
     path = Path(path)
     source = path.name
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)  # a SafeLoader
     except FileNotFoundError as e:
         raise ParamsError(f"{path}: no such file") from e
+    except IsADirectoryError as e:
+        raise ParamsError(f"{path}: is a directory, not a params file") from e
+    except UnicodeDecodeError as e:
+        raise ParamsError(f"{source}: not a text file ({e.reason} at byte {e.start})") from e
+    except OSError as e:
+        raise ParamsError(f"{path}: cannot be read ({e.strerror})") from e
+    except _DuplicateKey as e:
+        raise ParamsError(f"{source}: {e}") from e
     except yaml.YAMLError as e:
         first = str(e).splitlines()[0] if str(e) else "invalid YAML"
         raise ParamsError(f"{source}: not valid YAML ({first})") from e

@@ -244,3 +244,77 @@ def test_protocol_params_accept_the_authors_values(tmp_path: Path) -> None:
     assert p.methods.sac.updates_per_decision(p.train.n_envs) == pytest.approx(1 / 50)
     d["methods"]["sac"]["ent_coef"] = "auto"
     assert load_params(write_params(tmp_path / "p2.yaml", d)).methods.sac.ent_coef == "auto"
+
+
+# --- issue 17: defects that got through before (each test failed before its fix) ---
+
+
+@pytest.mark.parametrize("section", ["train", "ablation"])
+def test_repeated_seeds_are_refused(tmp_path: Path, section: str) -> None:
+    # Before: `train.seeds: [0, 0]` validated, trained both runs, then crashed on mkdir.
+    d = tiny_dict()
+    d[section]["seeds"] = [0, 1, 0]
+    msg = _error(tmp_path, d)
+    assert f"key '{section}.seeds[2]': must not repeat a seed (0 appears twice)" in msg
+
+
+@pytest.mark.parametrize("key", ["horizons", "latent_dims"])
+def test_repeated_ablation_cells_are_refused(tmp_path: Path, key: str) -> None:
+    d = tiny_dict()
+    d["ablation"][key] = [d["ablation"][key][0]] * 2
+    assert f"key 'ablation.{key}[1]': must not repeat" in _error(tmp_path, d)
+
+
+def test_a_key_written_twice_is_refused_with_both_lines(tmp_path: Path) -> None:
+    # Before: YAML kept the last value silently.
+    path = write_params(tmp_path / "params.yaml", tiny_dict())
+    path.write_text(path.read_text() + "seed: 7\n")
+    with pytest.raises(ParamsError) as e:
+        load_params(path)
+    msg = str(e.value)
+    assert "key 'seed' appears twice in one mapping (lines" in msg and "\n" not in msg
+    first = next(
+        i for i, ln in enumerate(path.read_text().splitlines(), 1) if ln.startswith("seed:")
+    )
+    assert f"lines {first} and {len(path.read_text().splitlines())})" in msg
+
+
+@pytest.mark.parametrize(
+    "section, key", [("vehicle", "speed_max_mps"), ("bev", "m_per_px"), ("reward", "success")]
+)
+@pytest.mark.parametrize("value", [float("inf"), float("-inf"), float("nan")])
+def test_non_finite_numbers_are_refused(
+    tmp_path: Path, section: str, key: str, value: float
+) -> None:
+    d = tiny_dict()
+    d.setdefault(section, {})[key] = value
+    msg = _error(tmp_path, d)
+    assert f"key '{section}.{key}'" in msg and "finite number" in msg
+
+
+@pytest.mark.parametrize("key", ["eval_every", "checkpoint_every"])
+def test_train_schedules_beyond_the_budget_are_refused(tmp_path: Path, key: str) -> None:
+    d = tiny_dict()
+    d["train"][key] = d["train"]["iterations"] + 1
+    assert f"key 'train.{key}': {d['train']['iterations'] + 1} exceeds train.iterations" in (
+        _error(tmp_path, d)
+    )
+
+
+def test_ablation_shorter_than_one_evaluation_is_refused(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["ablation"]["iterations"] = d["train"]["eval_every"] - 1
+    assert "key 'ablation.iterations'" in _error(tmp_path, d)
+
+
+def test_unreadable_params_files_give_one_line(tmp_path: Path) -> None:
+    binary = tmp_path / "params.yaml"
+    binary.write_bytes(bytes(range(256)) * 4)
+    for path, expect in ((binary, "not a text file"), (tmp_path, "is a directory")):
+        with pytest.raises(ParamsError, match=expect) as e:
+            load_params(path)
+        assert "\n" not in str(e.value)
+    proc = run_stage("stages/generate.py", "--params", str(tmp_path), "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.strip().count("\n") == 0 and "is a directory" in proc.stderr
+    assert not (tmp_path / "o").exists()
