@@ -156,10 +156,11 @@ def compare(scenario: str, seeds: tuple[int, int] = (0, 1)) -> str:
     return f"OK {scenario} (steps, steps with a crash) per episode: {runs}"
 
 
-def _run(scenario: str) -> subprocess.CompletedProcess[str]:
+def run_module(module: str, scenario: str) -> subprocess.CompletedProcess[str]:
+    """``python -m module scenario`` in a fresh process (see the module docstring)."""
     env = dict(os.environ, PYTHONPATH=str(REPO), SDL_VIDEODRIVER="offscreen")
     return subprocess.run(
-        [sys.executable, "-m", "tests.test_fast_road", scenario],
+        [sys.executable, "-m", module, scenario],
         cwd=REPO,
         env=env,
         capture_output=True,
@@ -170,7 +171,7 @@ def _run(scenario: str) -> subprocess.CompletedProcess[str]:
 
 @pytest.mark.parametrize("scenario", SCENARIOS)
 def test_fast_road_identical(scenario: str) -> None:
-    proc = _run(scenario)
+    proc = run_module("tests.test_fast_road", scenario)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.strip().splitlines()[-1].startswith(f"OK {scenario}")
 

@@ -10,8 +10,6 @@ speed, crashed flag and lane must be equal (``np.array_equal``) at every step.
 
 from __future__ import annotations
 
-import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -23,7 +21,7 @@ from highway_env.vehicle.behavior import IDMVehicle
 from taec.envs.fast_road import use_fast_road
 from taec.envs.scalar_idm import STOCK_METHODS, ScalarIDMVehicle
 from taec.envs.scenarios import stock_env
-from tests.test_fast_road import SCENARIOS, _assert_same, _config, _road
+from tests.test_fast_road import SCENARIOS, _assert_same, _config, _road, run_module
 
 REPO = Path(__file__).resolve().parents[1]
 SCALAR_PATH = "taec.envs.scalar_idm.ScalarIDMVehicle"
@@ -73,15 +71,7 @@ def compare(scenario: str) -> str:
 
 @pytest.mark.parametrize("scenario", SCENARIOS)
 def test_scalar_idm_identical(scenario: str) -> None:
-    env = dict(os.environ, PYTHONPATH=str(REPO), SDL_VIDEODRIVER="offscreen")
-    proc = subprocess.run(
-        [sys.executable, "-m", "tests.test_scalar_idm", scenario],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    proc = run_module("tests.test_scalar_idm", scenario)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     last = proc.stdout.strip().splitlines()[-1]
     assert last.startswith(f"OK {scenario}"), last
