@@ -42,6 +42,7 @@ stages:
       - taec/lattice.py
       - taec/speed_profile.py
       - taec/io.py
+      - taec/inputs.py
       - taec/diversity.py
       - taec/kinematics.py
     params:
@@ -86,6 +87,7 @@ stages:
       - taec/lattice.py
       - taec/speed_profile.py
       - taec/io.py
+      - taec/inputs.py
       - taec/diversity.py
       - taec/plots.py
     params:
@@ -157,6 +159,7 @@ stages:
       - taec/vae.py
       - taec/kinematics.py
       - taec/io.py
+      - taec/inputs.py
       - taec/plots.py
     params:
       - seed
@@ -210,6 +213,7 @@ stages:
       - taec/vae.py
       - taec/kinematics.py
       - taec/io.py
+      - taec/inputs.py
       - taec/plots.py
     params:
       - seed

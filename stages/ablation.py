@@ -11,6 +11,7 @@ import argparse
 import os
 from pathlib import Path
 
+from taec.inputs import InputError, check_zip_input, exit_on_input_error
 from taec.methods.experiment import Cell, run_cell
 from taec.params import load_params_or_exit
 
@@ -43,6 +44,10 @@ def main(argv: list[str] | None = None) -> int:
         vae_path=d / "vae" / name / "model.pt",
         label=f"ablation {ab.scenario} taec {name}",
     )
+    try:
+        check_zip_input(d / "vae" / name / "model.pt", f"dvc repro vae@{t}-{z}")
+    except InputError as e:
+        return exit_on_input_error(e)
     run_cell(cell, params, address=os.environ.get("RAY_ADDRESS", "local"))
     return 0
 

@@ -18,6 +18,7 @@ from tqdm import tqdm
 
 from taec import diversity, plots
 from taec.compose import raw_from_frame
+from taec.inputs import InputError, exit_on_input_error, read_parquet_input
 from taec.io import staged_dir, write_csv, write_json, write_parquet
 from taec.library import build_library, skills_to_frame
 from taec.params import load_params_or_exit
@@ -41,8 +42,12 @@ def main(argv: list[str] | None = None) -> int:
     horizon = args.horizon
     v_max = params.vehicle.speed_max_mps
 
+    try:
+        frame = read_parquet_input(args.raw, "dvc repro generate")
+    except InputError as e:
+        return exit_on_input_error(e)
     bar = tqdm(total=6, desc=f"library T={horizon}", unit="step")
-    raw = raw_from_frame(pd.read_parquet(args.raw))
+    raw = raw_from_frame(frame)
     bar.update()
     features, kept, metrics = build_library(raw, horizon, params.library.bins)
     bar.update()

@@ -14,6 +14,7 @@ import argparse
 import os
 from pathlib import Path
 
+from taec.inputs import InputError, check_zip_input, exit_on_input_error
 from taec.methods.experiment import Cell, run_cell
 from taec.methods.registry import method_spec
 from taec.params import load_params_or_exit
@@ -49,6 +50,12 @@ def main(argv: list[str] | None = None) -> int:
         checkpoint_root=d / "checkpoints" / "train" / s / m,
         vae_path=vae if method_spec(m).needs_vae else None,
     )
+    if cell.vae_path is not None:
+        t, z = params.vae.main_horizon, params.vae.main_latent_dim
+        try:
+            check_zip_input(cell.vae_path, f"dvc repro vae@{t}-{z}")
+        except InputError as e:
+            return exit_on_input_error(e)
     run_cell(cell, params, address=os.environ.get("RAY_ADDRESS", "local"))
     return 0
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import pandas as pd
 
 from taec import diversity
+from taec.inputs import InputError, exit_on_input_error, read_parquet_input
 from taec.io import staged_dir, write_csv, write_json
 from taec.library import skills_from_frame
 from taec.params import load_params_or_exit
@@ -50,7 +51,11 @@ def main(argv: list[str] | None = None) -> int:
     ckpt = args.checkpoint or Path(f"data/checkpoints/vae/{name}.pt")
     library = args.library or Path(f"data/library/T{t}")
 
-    skills = skills_from_frame(pd.read_parquet(library / "skills.parquet"))
+    try:
+        frame = read_parquet_input(library / "skills.parquet", f"dvc repro library@{t}")
+    except InputError as e:
+        return exit_on_input_error(e)
+    skills = skills_from_frame(frame)
     t0 = time.perf_counter()
     ckpt.parent.mkdir(parents=True, exist_ok=True)
     result = train_vae(
