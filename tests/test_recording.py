@@ -194,3 +194,20 @@ def test_cli_lists_opens_and_verifies(recorded, capsys) -> None:
     assert cli.main(["verify", str(out.parent)]) == 0
     assert "2 of 2 episode(s) verified" in capsys.readouterr().out
     assert cli.main(["list", str(out.parent / "nowhere")]) == 2
+
+
+def test_two_writes_of_an_episode_agree_in_content(recorded, tmp_path: Path) -> None:
+    # Issue 17: .rrd files of identical runs differed everywhere, wall-clock log_time
+    # included. MCAP is byte-identical; .rrd agrees in every value but Rerun's row ids.
+    from taec.recording.verify import rrd_content
+    from taec.recording.writer import write_episode
+
+    _, logs = recorded
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir()
+    b.mkdir()
+    fa, fb = write_episode(logs[0], a), write_episode(logs[0], b)
+    assert (a / fa["mcap"][0]).read_bytes() == (b / fb["mcap"][0]).read_bytes()
+    ca, cb = rrd_content(a / fa["rrd"][0]), rrd_content(b / fb["rrd"][0])
+    assert ca == cb and len(ca) > 10
+    assert not any("log_time" in cols or "log_tick" in cols for _, cols in ca)

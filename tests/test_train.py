@@ -59,6 +59,15 @@ def test_same_seed_same_curve_other_seed_other_curve(tmp_path: Path, vae_path: P
     assert _deterministic(a.curve) == _deterministic(b.curve)
     assert a.metrics == b.metrics
     assert a.files["curve.csv"] != b"" and a.files["model.zip"][:2] == b"PK"
+    # the recordings too: the index but for .rrd sizes, MCAP bytes (issue 17; why .rrd
+    # bytes cannot agree: taec.recording.verify.rrd_content)
+    ia, ib = (
+        pd.read_parquet(io.BytesIO(r.files["recordings/index.parquet"])).drop(columns="rrd_bytes")
+        for r in (a, b)
+    )
+    assert ia.equals(ib) and len(ia) >= 3
+    for name in ia["mcap"]:
+        assert a.files[f"recordings/{name}"] == b.files[f"recordings/{name}"]
     assert _deterministic(a.curve) != _deterministic(c.curve)
     assert [r["iteration"] for r in a.curve] == [0, 10, 20]
     for row in a.curve:  # the diagnostics beside the rates (issue 15 §1)

@@ -131,6 +131,10 @@ def write_rrd(log: EpisodeLog, path: str | Path, embed_blueprint: bool = True) -
     a short training episode's file); open such a file with the run's ``taec.rbl``.
     """
     rec = rr.RecordingStream(APP_ID, recording_id=log.episode_id, send_properties=False)
+    # Every row is placed on the episode's own `step` and `sim_time` timelines; Rerun's
+    # automatic wall-clock `log_time` and `log_tick` would make equal episodes differ.
+    rr.set_log_time_enabled(False, recording=rec)
+    rr.set_log_tick_enabled(False, recording=rec)
     rec.save(str(path), default_blueprint=default_blueprint() if embed_blueprint else None)
     rec.send_recording_name(log.episode_id)
     run: dict[str, Any] = {k: v for k, v in log.meta.items() if v is not None}

@@ -138,6 +138,33 @@ def read_rrd(path: str | Path) -> RrdSummary:
     return out
 
 
+def rrd_content(path: str | Path) -> list[tuple[str, str]]:
+    """Every chunk of a ``.rrd`` file as ``(entity path, its columns' values)``, sorted,
+    without Rerun's row ids.
+
+    Two writes of the same episode give equal content but not equal bytes: Rerun stamps
+    each row and chunk with a time-based unique id (``RowId``/``ChunkId``) and the file
+    with its start time, and the Python SDK (0.46) has no way to fix them. The wall-clock
+    ``log_time`` and ``log_tick`` timelines, which it can switch off, are off
+    (:func:`taec.recording.rerun.write_rrd`). So this, not the bytes, is what two runs of
+    one seed must agree on.
+    """
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(path))
+    out = []
+    for store in reader.recordings():
+        for chunk in reader.stream(store=store):
+            batch = chunk.to_record_batch()
+            cols = sorted(
+                (name, batch.column(name).to_pylist())
+                for name in batch.schema.names
+                if "rowid" not in name.lower().replace("_", "")
+            )
+            out.append((str(chunk.entity_path), repr(cols)))
+    return sorted(out)
+
+
 def rerun_executable() -> str | None:
     """The ``rerun`` command of this Python's environment (or on PATH), if any."""
     beside = Path(sys.executable).parent / "rerun"
