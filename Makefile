@@ -34,8 +34,9 @@ bench: setup
 plots: setup   # every dvc plot (Fig. 7, Fig. 10, ...) as offline HTML in dvc_plots/
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/dvc plots show
 
-lint: setup
+lint: setup   # ruff everywhere; mypy on the library and the stages (tests: not yet clean)
 	$(BIN)/ruff check taec stages tests benchmarks
+	$(BIN)/mypy taec stages
 
 clean-venv:
 	rm -rf $(VENV)

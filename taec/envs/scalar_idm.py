@@ -38,6 +38,10 @@ def _clip(x: Any, lo: float, hi: float) -> Any:
 class ScalarIDMVehicle(IDMVehicle):
     """Stock IDM/MOBIL (highway-env 1.12.1) with scalar clips; see the module docstring."""
 
+    # highway-env sets these in __init__ without annotations; declared for type checkers
+    speed: float
+    target_lane_index: LaneIndex
+
     def act(self, action: dict | str | None = None) -> None:
         """Stock ``IDMVehicle.act``: MOBIL lane choice, steering and IDM acceleration."""
         if self.crashed:
