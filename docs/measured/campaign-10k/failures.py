@@ -32,11 +32,11 @@ def main() -> None:
             rows[["episode_seed", "termination", "road_completion", "steps"]].to_string(index=False)
         )
         counts = rows["termination"].value_counts().to_dict()
+        early = (rows.termination == "crash") & (rows.steps <= 25)
+        exit_ = (rows.termination == "off_road") & rows.road_completion.between(0.79, 0.84)
         print(
-            f"  counts {counts}; crashes within 25 steps:"
-            f" {int(((rows.termination == 'crash') & (rows.steps <= 25)).sum())};"
-            f" off-road at completion 0.79-0.84:"
-            f" {int(((rows.termination == 'off_road') & rows.road_completion.between(0.79, 0.84)).sum())}"
+            f"  counts {counts}; crashes within 25 steps: {int(early.sum())};"
+            f" off-road at completion 0.79-0.84: {int(exit_.sum())}"
         )
 
 
