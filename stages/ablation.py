@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 
 from taec.inputs import InputError, check_zip_input, exit_on_input_error
@@ -29,7 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     if t not in ab.horizons or z not in ab.latent_dims:
         print(
             f"error: (--horizon {t}, --latent {z}) is not in ablation.horizons {ab.horizons}"
-            f" x ablation.latent_dims {ab.latent_dims}"
+            f" x ablation.latent_dims {ab.latent_dims}",
+            file=sys.stderr,
         )
         return 2
     name, d = f"T{t}_z{z}", args.data

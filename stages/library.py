@@ -10,6 +10,7 @@ smooth feasible manoeuvres the library covers at each v0, :mod:`taec.diversity`)
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +36,8 @@ def main(argv: list[str] | None = None) -> int:
     params = load_params_or_exit(args.params)
     if args.horizon not in params.library.horizons:
         print(
-            f"error: --horizon {args.horizon} is not in library.horizons {params.library.horizons}"
+            f"error: --horizon {args.horizon} is not in library.horizons {params.library.horizons}",
+            file=sys.stderr,
         )
         return 2
     out = args.out or Path(f"data/library/T{args.horizon}")

@@ -13,6 +13,7 @@ in ``summary.json`` stays the simulator's own.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from taec.envs.preview import TARGET_SPEED_MPS, scripted_driver_stats, scripted_episode
@@ -46,7 +47,10 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     params = load_params_or_exit(args.params)
     if args.name not in params.scenarios.names:
-        print(f"error: --name {args.name!r} is not in scenarios.names {params.scenarios.names}")
+        print(
+            f"error: --name {args.name!r} is not in scenarios.names {params.scenarios.names}",
+            file=sys.stderr,
+        )
         return 2
     out = args.out or Path(f"data/scenarios/{args.name}")
     env = make_scenario(args.name, params)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 
 from taec.inputs import InputError, check_zip_input, exit_on_input_error
@@ -32,11 +33,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.scenario not in params.scenarios.names:
         print(
             f"error: --scenario {args.scenario!r} is not in"
-            f" scenarios.names {params.scenarios.names}"
+            f" scenarios.names {params.scenarios.names}",
+            file=sys.stderr,
         )
         return 2
     if args.method not in params.methods.names:
-        print(f"error: --method {args.method!r} is not in methods.names {params.methods.names}")
+        print(
+            f"error: --method {args.method!r} is not in methods.names {params.methods.names}",
+            file=sys.stderr,
+        )
         return 2
     d, s, m = args.data, args.scenario, args.method
     vae = d / "vae" / f"T{params.vae.main_horizon}_z{params.vae.main_latent_dim}" / "model.pt"

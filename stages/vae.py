@@ -12,6 +12,7 @@ interrupted run resumes from ``data/checkpoints/vae/T{T}_z{z}.pt``.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -43,7 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     if t not in params.library.horizons or z not in params.vae.latent_dims:
         print(
             f"error: (--horizon {t}, --latent {z}) is not in library.horizons "
-            f"{params.library.horizons} x vae.latent_dims {params.vae.latent_dims}"
+            f"{params.library.horizons} x vae.latent_dims {params.vae.latent_dims}",
+            file=sys.stderr,
         )
         return 2
     name = f"T{t}_z{z}"

@@ -232,13 +232,12 @@ def test_stage_refuses_unknown_cells_and_bad_params(tmp_path: Path, vae_path: Pa
         return run_stage(f"stages/{name}.py", *args, "--params", str(params), "--data", str(data))
 
     r = stage("train", "--scenario", "highway", "--method", "taec")
-    assert r.returncode == 2 and "scenarios.names" in r.stdout
+    assert r.returncode == 2 and "scenarios.names" in r.stderr and r.stdout == ""
     r = stage("ablation", "--horizon", "20", "--latent", "2")
-    assert r.returncode == 2 and "ablation.horizons" in r.stdout
+    assert r.returncode == 2 and "ablation.horizons" in r.stderr and r.stdout == ""
     d = tiny_dict()
     d["train"]["executor"] = "dask"
     write_params(params, d)
     r = stage("train", "--scenario", "roundabout", "--method", "taec")
-    err = r.stdout + r.stderr
-    assert r.returncode == 2 and "train.executor" in err and "'ray'" in err
+    assert r.returncode == 2 and "train.executor" in r.stderr and "'ray'" in r.stderr
     assert not (data / "runs").exists()
