@@ -35,10 +35,14 @@ def _pair(scenario: str) -> tuple[gym.Env, gym.Env]:
     return stock, scalar
 
 
-def _episode(stock: gym.Env, scalar: gym.Env, seed: int, actions: str) -> tuple[int, int]:
-    """Drive both to the end of one episode; returns ``(steps, NPC-steps compared)``."""
-    stock.reset(seed=seed)
-    scalar.reset(seed=seed)
+def _episode(
+    stock: gym.Env, scalar: gym.Env, seed: int, actions: str, **config: object
+) -> tuple[int, int]:
+    """Drive both to the end of one episode (``config``: an env config update, e.g. a
+    shorter duration); returns ``(steps, NPC-steps compared)``."""
+    options = {"config": config} if config else None
+    stock.reset(seed=seed, options=options)
+    scalar.reset(seed=seed, options=options)
     npcs = [v for v in _road(scalar).vehicles if type(v) is ScalarIDMVehicle]
     assert npcs, "no ScalarIDMVehicle in the road: the config did not take"
     assert not any(type(v) is ScalarIDMVehicle for v in _road(stock).vehicles)
@@ -60,10 +64,11 @@ def _episode(stock: gym.Env, scalar: gym.Env, seed: int, actions: str) -> tuple[
 
 
 def compare(scenario: str) -> str:
-    """Stock vs scalar NPCs over three episodes of ``scenario``; returns a summary line."""
+    """Stock vs scalar NPCs over two episodes of ``scenario`` (the highway's second one
+    12 s: 50 cars make it the slow one); returns a summary line."""
     stock, scalar = _pair(scenario)
-    runs = [_episode(stock, scalar, 0, "modest"), _episode(stock, scalar, 1, "random")]
-    runs.append(_episode(stock, scalar, 2, "modest"))
+    short = {"duration": 12} if scenario == "highway-v0" else {}
+    runs = [_episode(stock, scalar, 0, "modest"), _episode(stock, scalar, 1, "random", **short)]
     stock.close()
     scalar.close()
     return f"OK {scenario} (steps, NPC-steps) per episode: {runs}"

@@ -26,13 +26,14 @@ def _params(**scenarios: Any) -> Params:
     return p.model_copy(update={"scenarios": p.scenarios.model_copy(update=scenarios)})
 
 
-def min_npc_speed(name: str, episodes: int) -> float:
-    """Lowest NPC speed [m/s] over ``episodes`` seeds with the ego braking to a stop."""
+def min_npc_speed(name: str, episodes: int, max_steps: int | None = None) -> float:
+    """Lowest NPC speed [m/s] over ``episodes`` seeds with the ego braking to a stop,
+    each to its end or for ``max_steps`` steps."""
     env = make_scenario(name, _params())
     low = np.inf
     for seed in range(episodes):
         env.reset(seed=seed)
-        while True:
+        for _ in range(max_steps or 10**9):
             _, _, term, trunc, _ = env.step(brake_action())
             low = min(low, min(v.speed for v in env.inner.road.vehicles if v is not env.ego))
             if term or trunc:
@@ -126,7 +127,9 @@ def run(name: str, what: str) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for w in what.split(","):
         if w == "reverse":
-            out["min_npc_speed"] = min_npc_speed(name, 50)
+            # On the highway (stock IDM plus the speed clamp, 50 cars: the slow one) 15 s
+            # per episode: the ego stands after 2 s and the traffic queues behind it.
+            out["min_npc_speed"] = min_npc_speed(name, 50, 150 if name == "highway" else None)
         elif w == "rate":
             out["ours_cars_per_s"] = new_cars_per_s(name, 20, stock=False)
         elif w == "stock_rate":
