@@ -326,7 +326,6 @@ def run(
     lock = threading.Lock()  # one prerequisite build at a time; each job waits for its own
     _write_params(p, results / "params.yaml")
     ledger = results / "jobs.csv"
-    commit = _commit()
 
     def work(job: Job) -> None:
         start = dt.datetime.now()
@@ -336,6 +335,7 @@ def run(
         with lock:
             _prerequisites(p, {(job.horizon, job.latent)}, root, results)
         start = dt.datetime.now()
+        commit = _commit()  # at each start: the worktree may move to a bit-identical commit
         print(f"start {job.name} at {start:%H:%M}", flush=True)
         try:
             wall = _run_job(job, p, root, results)
