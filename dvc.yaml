@@ -12,10 +12,9 @@ stages:
     cmd: python stages/generate.py
     deps:
       - stages/generate.py
-      - taec/compose.py
-      - taec/lattice.py
-      - taec/speed_profile.py
+      - taec/skills         # the skill half of the paper (III-A), one package
       - taec/io.py
+      - taec/layout.py
     params:
       - vehicle
       - lattice
@@ -36,15 +35,12 @@ stages:
     deps:
       - data/raw/trajectories.parquet
       - stages/library.py
-      - taec/library.py
-      - taec/plots.py
-      - taec/compose.py
-      - taec/lattice.py
-      - taec/speed_profile.py
-      - taec/io.py
-      - taec/inputs.py
-      - taec/diversity.py
+      - taec/skills
       - taec/kinematics.py
+      - taec/figures.py
+      - taec/io.py
+      - taec/layout.py
+      - taec/inputs.py
     params:
       - library
       - vehicle
@@ -78,18 +74,13 @@ stages:
     deps:
       - data/library/T${item.horizon}/skills.parquet
       - stages/vae.py
-      - taec/vae.py
-      - taec/vae_train.py
-      - taec/vae_plots.py
+      - taec/vae            # the skill VAE (III-B), one package
+      - taec/skills
       - taec/kinematics.py
-      - taec/library.py
-      - taec/compose.py
-      - taec/lattice.py
-      - taec/speed_profile.py
+      - taec/figures.py
       - taec/io.py
+      - taec/layout.py
       - taec/inputs.py
-      - taec/diversity.py
-      - taec/plots.py
     params:
       - seed
       - vehicle
@@ -125,7 +116,8 @@ stages:
       - taec/envs
       - taec/recording
       - taec/io.py
-      - taec/plots.py
+      - taec/layout.py
+      - taec/figures.py
     params:
       - vehicle
       - scenarios
@@ -156,11 +148,13 @@ stages:
       - taec/envs
       - taec/recording
       - taec/executor.py
-      - taec/vae.py
+      - taec/curves.py
+      - taec/vae/model.py   # the model only: a change to VAE figures must not rerun RL
       - taec/kinematics.py
       - taec/io.py
+      - taec/layout.py
       - taec/inputs.py
-      - taec/plots.py
+      - taec/figures.py
     params:
       - seed
       - vehicle
@@ -210,11 +204,13 @@ stages:
       - taec/envs
       - taec/recording
       - taec/executor.py
-      - taec/vae.py
+      - taec/curves.py
+      - taec/vae/model.py   # the model only: a change to VAE figures must not rerun RL
       - taec/kinematics.py
       - taec/io.py
+      - taec/layout.py
       - taec/inputs.py
-      - taec/plots.py
+      - taec/figures.py
     params:
       - seed
       - vehicle
@@ -252,13 +248,15 @@ stages:
     deps:
       - stages/aggregate.py
       - taec/report
+      - taec/curves.py
       - taec/methods       # the method registry: labels and colours
       - taec/envs
       - taec/recording
-      - taec/vae.py
+      - taec/vae/model.py
       - taec/kinematics.py
       - taec/io.py
-      - taec/plots.py
+      - taec/layout.py
+      - taec/figures.py
       - data/runs
       - data/ablation
       - data/library

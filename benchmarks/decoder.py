@@ -1,7 +1,7 @@
 """Benchmark: decoded skills/s on CPU, against one stock highway-env step, same run.
 
 Prints skills/s of ``SkillVAE.decode`` at batch 1 and batch 256 (T = 10, z = 5, the
-trained model if ``data/vae/T10_z5/model.pt`` exists, else an untrained one of the same
+trained main model (``data/vae/T{T}_z{z}/model.pt``) if it exists, else an untrained one of the same
 size: decode cost does not depend on the weights), the mean wall time of one
 ``highway-v0`` step (stock, Kinematics observation, 10 Hz, random actions), and the ratio
 decode-one-skill / one-env-step. Goal: below 10 %.
@@ -19,8 +19,9 @@ import highway_env  # noqa: F401
 import numpy as np
 import torch
 
+from taec.layout import DataLayout
 from taec.params import load_params
-from taec.vae import SkillVAE, VaeConfig
+from taec.vae.model import SkillVAE, VaeConfig
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -62,17 +63,18 @@ def _time_env_step(steps: int = 300) -> float:
 def main() -> int:
     """Run the benchmark and print its figures."""
     torch.set_num_threads(1)
-    path = REPO / "data/vae/T10_z5/model.pt"
+    params = load_params(REPO / "params.yaml")
+    t, z = params.vae.main_horizon, params.vae.main_latent_dim
+    path = DataLayout(REPO / "data").vae_model(t, z)
     if path.exists():
         model, which = SkillVAE.load(path), "trained"
     else:
-        params = load_params(REPO / "params.yaml")
-        model, which = SkillVAE(VaeConfig.from_params(params, 10, 5)).eval(), "untrained"
+        model, which = SkillVAE(VaeConfig.from_params(params, t, z)).eval(), "untrained"
     b1 = _time_decode(model, 1)
     b256 = _time_decode(model, 256)
     step_s = _time_env_step()
     one_skill_s = 1.0 / b1
-    print(f"decoder ({which}, T=10, z=5, CPU, 1 thread)")
+    print(f"decoder ({which}, T={t}, z={z}, CPU, 1 thread)")
     print(f"  batch 1:    {b1:10,.0f} skills/s  ({one_skill_s * 1e3:.3f} ms per skill)")
     print(f"  batch 256:  {b256:10,.0f} skills/s  ({1e6 / b256:.1f} us per skill)")
     print(f"highway-v0 step (stock, Kinematics obs): {step_s * 1e3:.2f} ms")

@@ -1,11 +1,11 @@
 """Benchmark: how much of the smooth feasible 1-s manoeuvre set the library and decoder span.
 
 For each initial speed v0 in {2, 5, 8, 12} m/s, prints the size of the reference set
-(:func:`taec.diversity.reference_set`: linear steering, constant acceleration, within the
+(:func:`taec.skills.diversity.reference_set`: linear steering, constant acceleration, within the
 library's limits), the share of it covered by the library's skills that start within
 ``--window`` of v0 and by the decoder's skills over the RL latent box, and the share of
 those library skills the decoder reproduces. Coverage: an end state within 0.5 m, 5 deg
-and 0.5 m/s (:func:`taec.diversity.coverage`). Writes ``diversity.json`` and a Fig. 3-style
+and 0.5 m/s (:func:`taec.skills.diversity.coverage`). Writes ``diversity.json`` and a Fig. 3-style
 ``fig_diversity.png`` (end heading against end lateral offset) to ``--out``.
 
     python benchmarks/diversity.py [--params params.yaml] [--data data] [--horizon 10]
@@ -22,13 +22,13 @@ from pathlib import Path
 import pandas as pd
 import torch
 
-from taec import diversity
 from taec.io import write_json
 from taec.kinematics import Bicycle
-from taec.library import skills_from_frame
 from taec.params import load_params_or_exit
-from taec.plots import plot_diversity
-from taec.vae import SkillVAE
+from taec.skills import diversity
+from taec.skills.figures import plot_diversity
+from taec.skills.library import skills_from_frame
+from taec.vae.model import SkillVAE
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -125,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
             "latent_sampling": f"uniform, {div.decoder_samples} per v0, seed {params.seed}",
             "library_v0_window_mps": div.library_window_mps,
             "reference_grid": {"steer": div.steer_grid, "accel": div.accel_grid},
-            "lateral_accel_definition": "course (v^2 d(heading + beta)/ds), as taec.compose",
+            "lateral_accel_definition": "course (v^2 d(heading + beta)/ds), as taec.skills.compose",
             "tolerance": {
                 "xy_m": div.tol_xy_m,
                 "heading_deg": div.tol_heading_deg,

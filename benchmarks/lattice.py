@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from taec import lattice
-from taec.compose import _end_node_grid
 from taec.params import load_params_or_exit
+from taec.skills import lattice
+from taec.skills.compose import _end_node_grid
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -70,16 +70,8 @@ def main() -> int:
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        stages = [["stages/generate.py", "--out", str(out / "raw")]] + [
-            [
-                "stages/library.py",
-                "--horizon",
-                str(t),
-                "--raw",
-                str(out / "raw/trajectories.parquet"),
-                "--out",
-                str(out / f"T{t}"),
-            ]
+        stages = [["stages/generate.py", "--data", str(out)]] + [
+            ["stages/library.py", "--horizon", str(t), "--data", str(out)]
             for t in params.library.horizons
         ]
         total = 0.0

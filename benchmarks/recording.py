@@ -28,6 +28,7 @@ from pathlib import Path
 
 from taec.envs.scenarios import make_scenario
 from taec.envs.scripted import pure_pursuit_action
+from taec.layout import DataLayout
 from taec.params import load_params
 from taec.recording.session import RunRecordings
 
@@ -50,12 +51,14 @@ def training_overhead(iterations: int, repeats: int) -> None:
     import torch
 
     from taec.methods.agents import make_agent
-    from taec.vae import SkillVAE
+    from taec.vae.model import SkillVAE
 
     params = load_params("params.yaml")
     sac = params.methods.sac.model_copy(update={"learning_starts": 100})
     params = params.model_copy(update={"methods": params.methods.model_copy(update={"sac": sac})})
-    vae = SkillVAE.load("data/vae/T10_z5/model.pt")
+    vae = SkillVAE.load(
+        DataLayout(Path("data")).vae_model(params.vae.main_horizon, params.vae.main_latent_dim)
+    )
     meta = {"scenario": "highway", "method": "taec", "seed": 0, "params_hash": "bench"}
     best: dict[str, float] = {}
     episodes = 0

@@ -40,10 +40,11 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.logger import configure
 
 from taec.envs.scenarios import make_scenario
+from taec.layout import DataLayout
 from taec.methods.agents import METHODS, SKILL_METHODS, make_agent, policy_kwargs_for
 from taec.methods.sac_shared import SharedFeaturesSAC
 from taec.params import Params, load_params
-from taec.vae import SkillVAE
+from taec.vae.model import SkillVAE
 
 
 def _timed(fn: Callable[..., Any], acc: dict[str, float], key: str) -> Callable[..., Any]:
@@ -107,10 +108,12 @@ def encoder_speed(params: Params, scenario: str, steps: int) -> None:
     env.close()
 
 
-def method_speed(params: Params, scenario: str, method: str, iterations: int) -> None:
-    """Part 2: one method learning for ``iterations`` gradient steps on ``scenario``."""
+def method_speed(params: Params, scenario: str, method: str, iterations: int, data: Path) -> None:
+    """Part 2: one method learning for ``iterations`` gradient steps on ``scenario``; the
+    skill methods decode with ``data``'s main VAE."""
     env = make_scenario(scenario, params)
-    vae = SkillVAE.load("data/vae/T10_z5/model.pt") if method in SKILL_METHODS else None
+    main = DataLayout(data).vae_model(params.vae.main_horizon, params.vae.main_latent_dim)
+    vae = SkillVAE.load(main) if method in SKILL_METHODS else None
     acc = {"sim": 0.0, "learn": 0.0}
     env.step = _timed(env.step, acc, "sim")  # type: ignore[method-assign]
     agent = make_agent(method, env, vae, params, seed=0, device="cpu")
@@ -235,8 +238,8 @@ def projected_run(params: Params, scenario: str, method: str, iterations: int, d
         setattr(cls, name, timer.wrap(getattr(cls, name), cat))
     try:
         with tempfile.TemporaryDirectory() as d:
-            main = f"T{params.vae.main_horizon}_z{params.vae.main_latent_dim}"
-            vae = str(data / f"vae/{main}/model.pt") if method in SKILL_METHODS else None
+            main = DataLayout(data).vae_model(params.vae.main_horizon, params.vae.main_latent_dim)
+            vae = str(main) if method in SKILL_METHODS else None
             spec = run_mod.RunSpec(scenario, method, 0, iterations, f"{d}/ckpt", vae)
             t0 = time.perf_counter()
             result = run_mod.train_run(spec, p, progress=False)
@@ -255,7 +258,7 @@ def projected_run(params: Params, scenario: str, method: str, iterations: int, d
         "record": acc.get("record", 0.0),
     }
     train_parts["other"] = wall - eval_s - sum(train_parts.values())
-    its = result.metrics["final_iteration"]
+    its = result.metrics["last_iteration"]
     scale = 10_000 / its
     full_evals = 10_000 // params.train.eval_every + 1
     proj = {k: v * scale for k, v in train_parts.items()}
@@ -292,7 +295,7 @@ def main() -> None:
     ap.add_argument("--params", default="params.yaml")
     ap.add_argument("--parts", nargs="*", type=int, default=[1, 2, 3])
     ap.add_argument("--project-iterations", type=int, default=1000)
-    ap.add_argument("--data", type=Path, default=Path("data"), help="root with vae/ (Part 3)")
+    ap.add_argument("--data", type=Path, default=Path("data"), help="root with vae/ (Parts 2, 3)")
     args = ap.parse_args()
     base = load_params(args.params)
     sac = base.methods.sac.model_copy(update={"learning_starts": 100})
@@ -304,7 +307,7 @@ def main() -> None:
     if 2 in args.parts:
         print(f"Part 2: learning on {args.scenario} (after {sac.learning_starts} random decisions)")
         for m in args.methods:
-            method_speed(p, args.scenario, m, args.iterations)
+            method_speed(p, args.scenario, m, args.iterations, args.data)
     if 3 in args.parts:
         ratio = base.methods.sac.updates_per_decision(base.train.n_envs)
         print(

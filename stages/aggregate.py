@@ -8,23 +8,21 @@ runs are listed by name on stdout and in the report; the directory is swapped in
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 from taec.io import staged_dir
+from taec.layout import DataLayout, stage_parser
 from taec.params import load_params_or_exit
 from taec.report import build_report
 
 
 def main(argv: list[str] | None = None) -> int:
     """Build the report; returns the exit code (2 for invalid params)."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--params", default="params.yaml")
-    ap.add_argument("--data", default=Path("data"), type=Path, help="root of data/ paths")
+    ap = stage_parser(__doc__)
     ap.add_argument("--out", default=None, type=Path, help="default: DATA/report")
     args = ap.parse_args(argv)
     params = load_params_or_exit(args.params)
-    out = args.out or args.data / "report"
+    out = args.out or DataLayout(args.data).report
     with staged_dir(out) as tmp:
         summary = build_report(params, args.data, tmp)
     for line in summary["problems"]:

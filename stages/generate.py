@@ -7,26 +7,23 @@ v, s, path_id), ``end_nodes.parquet`` (every end node and its solver status) and
 
 from __future__ import annotations
 
-import argparse
 import time
-from pathlib import Path
 
-from taec.compose import generate_raw, raw_to_frame
 from taec.io import staged_dir, write_json, write_parquet
+from taec.layout import DataLayout, stage_parser
 from taec.params import load_params_or_exit
+from taec.skills.compose import generate_raw, raw_to_frame
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the stage; returns the exit code (2 for invalid params)."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--params", default="params.yaml")
-    ap.add_argument("--out", default="data/raw", type=Path)
-    args = ap.parse_args(argv)
+    args = stage_parser(__doc__).parse_args(argv)
     params = load_params_or_exit(args.params)
+    out = DataLayout(args.data).raw
 
     t0 = time.perf_counter()
     raw = generate_raw(params)
-    with staged_dir(args.out) as tmp:
+    with staged_dir(out) as tmp:
         t_w = time.perf_counter()
         write_parquet(raw_to_frame(raw), tmp / "trajectories.parquet")
         assert raw.end_nodes is not None
@@ -40,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"generate: {s['trajectories']} trajectories from {s['end_nodes']['kept']} paths x "
         f"{s['profiles']['kept']} profiles; {s['end_nodes']['not_converged']} end nodes did "
-        f"not converge; {summary['seconds']['total']:.1f} s -> {args.out}"
+        f"not converge; {summary['seconds']['total']:.1f} s -> {out}"
     )
     return 0
 

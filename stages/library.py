@@ -4,34 +4,31 @@ Writes ``data/library/T{T}/``: ``skills.parquet`` (skill_id, step, t, x, y, head
 s, source_traj, source_step), ``metrics.json``, ``endpoints.csv`` (a dvc plot) and the
 Fig. 3 PNGs (``fig3a_paths.png``, ``fig3b_speed.png``, ``fig3c_occupancy.png``) and the
 diversity check (``fig_diversity.png``; ``metrics.json["diversity"]``: the share of the
-smooth feasible manoeuvres the library covers at each v0, :mod:`taec.diversity`).
+smooth feasible manoeuvres the library covers at each v0, :mod:`taec.skills.diversity`).
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from taec import diversity, plots
-from taec.compose import raw_from_frame
+from taec.figures import subsample
 from taec.inputs import InputError, exit_on_input_error, read_parquet_input
 from taec.io import staged_dir, write_csv, write_json, write_parquet
-from taec.library import build_library, skills_to_frame
+from taec.layout import DataLayout, stage_parser
 from taec.params import load_params_or_exit
+from taec.skills import diversity, figures
+from taec.skills.compose import raw_from_frame
+from taec.skills.library import build_library, skills_to_frame
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the stage for one horizon; returns the exit code (2 for invalid params)."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = stage_parser(__doc__)
     ap.add_argument("--horizon", type=int, required=True, help="skill horizon T [steps]")
-    ap.add_argument("--params", default="params.yaml")
-    ap.add_argument("--raw", default="data/raw/trajectories.parquet", type=Path)
-    ap.add_argument("--out", default=None, type=Path, help="default: data/library/T{T}")
     args = ap.parse_args(argv)
     params = load_params_or_exit(args.params)
     if args.horizon not in params.library.horizons:
@@ -40,12 +37,13 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    out = args.out or Path(f"data/library/T{args.horizon}")
+    layout = DataLayout(args.data)
+    out = layout.library(args.horizon)
     horizon = args.horizon
     v_max = params.vehicle.speed_max_mps
 
     try:
-        frame = read_parquet_input(args.raw, "dvc repro generate")
+        frame = read_parquet_input(layout.raw_trajectories, "dvc repro generate")
     except InputError as e:
         return exit_on_input_error(e)
     bar = tqdm(total=6, desc=f"library T={horizon}", unit="step")
@@ -59,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     with staged_dir(out) as tmp:
         write_parquet(skills_to_frame(kept), tmp / "skills.parquet")
         write_json(metrics, tmp / "metrics.json")
-        shown = plots.subsample(kept.n, 5000)  # keeps `dvc plots show` light
+        shown = subsample(kept.n, 5000)  # keeps `dvc plots show` light
         write_csv(
             pd.DataFrame(
                 {"x_m": kept.x[shown, -1], "y_m": kept.y[shown, -1], "v_mps": kept.v[shown, -1]}
@@ -67,14 +65,14 @@ def main(argv: list[str] | None = None) -> int:
             tmp / "endpoints.csv",
         )
         bar.update()
-        plots.plot_path_fan(
+        figures.plot_path_fan(
             (raw.x, raw.y, raw.v[:, 0]),
             (kept.x, kept.y, kept.v[:, 0]),
             v_max,
             horizon,
             tmp / "fig3a_paths.png",
         )
-        plots.plot_speed_fan(
+        figures.plot_speed_fan(
             (raw.t, raw.v),
             (np.arange(horizon + 1) * kept.dt_s, kept.v),
             v_max,
@@ -83,14 +81,14 @@ def main(argv: list[str] | None = None) -> int:
         )
         bar.update()
         cell = metrics["cell"]
-        plots.plot_endpoint_occupancy(
+        figures.plot_endpoint_occupancy(
             features[:, :2],
             np.stack([kept.x[:, -1], kept.y[:, -1]], axis=1),
             (cell["x"], cell["y"]),
             horizon,
             tmp / "fig3c_occupancy.png",
         )
-        plots.plot_diversity(div_rows, div_sets, horizon, tmp / "fig_diversity.png")
+        figures.plot_diversity(div_rows, div_sets, horizon, tmp / "fig_diversity.png")
         bar.update()
     bar.close()
     print(

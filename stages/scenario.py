@@ -12,13 +12,13 @@ in ``summary.json`` stays the simulator's own.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 from taec.envs.preview import TARGET_SPEED_MPS, scripted_driver_stats, scripted_episode
 from taec.envs.scenarios import ScenarioEnv, make_scenario
 from taec.io import staged_dir, write_json
+from taec.layout import DataLayout, stage_parser
 from taec.params import Params, load_params_or_exit, params_hash
 from taec.recording.session import RunRecordings
 
@@ -40,10 +40,8 @@ def record_previews(env: ScenarioEnv, params: Params, directory: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the stage for one scenario; returns the exit code (2 for invalid params)."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = stage_parser(__doc__)
     ap.add_argument("--name", required=True)
-    ap.add_argument("--params", default="params.yaml")
-    ap.add_argument("--out", default=None, type=Path, help="default: data/scenarios/NAME")
     args = ap.parse_args(argv)
     params = load_params_or_exit(args.params)
     if args.name not in params.scenarios.names:
@@ -52,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    out = args.out or Path(f"data/scenarios/{args.name}")
+    out = DataLayout(args.data).scenario(args.name)
     env = make_scenario(args.name, params)
     with staged_dir(out) as tmp:
         summary = scripted_driver_stats(

@@ -10,12 +10,11 @@ names a cluster to join instead of a local one. A killed run resumes from
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
-from pathlib import Path
 
 from taec.inputs import InputError, check_zip_input, exit_on_input_error
+from taec.layout import DataLayout, stage_parser
 from taec.methods.experiment import Cell, run_cell
 from taec.methods.registry import method_spec
 from taec.params import load_params_or_exit
@@ -23,11 +22,9 @@ from taec.params import load_params_or_exit
 
 def main(argv: list[str] | None = None) -> int:
     """Run one cell; returns the exit code (2 for invalid params or arguments)."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = stage_parser(__doc__)
     ap.add_argument("--scenario", required=True)
     ap.add_argument("--method", required=True)
-    ap.add_argument("--params", default="params.yaml")
-    ap.add_argument("--data", default=Path("data"), type=Path, help="root of data/ paths")
     args = ap.parse_args(argv)
     params = load_params_or_exit(args.params)
     if args.scenario not in params.scenarios.names:
@@ -43,20 +40,19 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    d, s, m = args.data, args.scenario, args.method
-    vae = d / "vae" / f"T{params.vae.main_horizon}_z{params.vae.main_latent_dim}" / "model.pt"
+    layout, s, m = DataLayout(args.data), args.scenario, args.method
+    t, z = params.vae.main_horizon, params.vae.main_latent_dim
     cell = Cell(
         scenario=s,
         method=m,
         seeds=tuple(params.train.seeds),
         iterations=params.train.iterations,
-        run_dir=d / "runs" / s / m,
-        summary_dir=d / "summary" / "train" / s / m,
-        checkpoint_root=d / "checkpoints" / "train" / s / m,
-        vae_path=vae if method_spec(m).needs_vae else None,
+        run_dir=layout.runs(s, m),
+        summary_dir=layout.train_summary(s, m),
+        checkpoint_root=layout.train_checkpoints(s, m),
+        vae_path=layout.vae_model(t, z) if method_spec(m).needs_vae else None,
     )
     if cell.vae_path is not None:
-        t, z = params.vae.main_horizon, params.vae.main_latent_dim
         try:
             check_zip_input(cell.vae_path, f"dvc repro vae@{t}-{z}")
         except InputError as e:

@@ -5,39 +5,34 @@ Writes ``model.pt`` (weights and config; load with ``SkillVAE.load``), ``metrics
 (per-epoch training curves, a dvc plot), ``timing.json``, ``fig_reconstructions.png``,
 ``fig9_latent.png`` and the diversity check (``fig_diversity.png``;
 ``metrics.json["diversity"]``: the shares of the smooth feasible manoeuvres and of the
-library that the decoder covers over the RL's latent box, :mod:`taec.diversity`). An
+library that the decoder covers over the RL's latent box, :mod:`taec.skills.diversity`). An
 interrupted run resumes from ``data/checkpoints/vae/T{T}_z{z}.pt``.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
-from pathlib import Path
 
 import pandas as pd
 
-from taec import diversity
 from taec.inputs import InputError, exit_on_input_error, read_parquet_input
 from taec.io import staged_dir, write_csv, write_json
-from taec.library import skills_from_frame
+from taec.layout import DataLayout, stage_parser
 from taec.params import load_params_or_exit
-from taec.plots import plot_diversity
-from taec.vae import VaeConfig
-from taec.vae_plots import plot_latent_map, plot_reconstructions
-from taec.vae_train import train_vae
+from taec.skills import diversity
+from taec.skills.figures import plot_diversity
+from taec.skills.library import skills_from_frame
+from taec.vae.figures import plot_latent_map, plot_reconstructions
+from taec.vae.model import VaeConfig
+from taec.vae.train import train_vae
 
 
 def main(argv: list[str] | None = None) -> int:
     """Train one (T, z) model; returns the exit code (2 for invalid params)."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = stage_parser(__doc__)
     ap.add_argument("--horizon", type=int, required=True, help="skill horizon T [steps]")
     ap.add_argument("--latent", type=int, required=True, help="latent size")
-    ap.add_argument("--params", default="params.yaml")
-    ap.add_argument("--library", default=None, type=Path, help="default: data/library/T{T}")
-    ap.add_argument("--out", default=None, type=Path, help="default: data/vae/T{T}_z{z}")
-    ap.add_argument("--checkpoint", default=None, type=Path)
     args = ap.parse_args(argv)
     params = load_params_or_exit(args.params)
     t, z = args.horizon, args.latent
@@ -49,9 +44,8 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     name = f"T{t}_z{z}"
-    out = args.out or Path(f"data/vae/{name}")
-    ckpt = args.checkpoint or Path(f"data/checkpoints/vae/{name}.pt")
-    library = args.library or Path(f"data/library/T{t}")
+    layout = DataLayout(args.data)
+    out, ckpt, library = layout.vae(t, z), layout.vae_checkpoint(t, z), layout.library(t)
 
     try:
         frame = read_parquet_input(library / "skills.parquet", f"dvc repro library@{t}")

@@ -4,9 +4,11 @@
 * ``ray``: one Ray task per job. With ``address="local"`` Ray starts a private
   single-machine cluster on this machine's cores, bound to 127.0.0.1, and stops it
   afterwards; any other address (e.g. from ``RAY_ADDRESS``, read by the stage, not here)
-  joins that cluster. Jobs return their artefacts by value, so no shared filesystem is
-  assumed; on a cluster the ``taec`` package must be installed on the workers (or shipped
-  with ``runtime_env``).
+  joins that cluster. Jobs return small artefacts by value, so those need no shared
+  filesystem; a training run's large recordings come back as paths
+  (:class:`taec.methods.run.RunResult`), never as GBs through the object store. On a
+  cluster the ``taec`` package must be installed on the workers (or shipped with
+  ``runtime_env``).
 """
 
 from __future__ import annotations

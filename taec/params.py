@@ -214,7 +214,7 @@ class SpeedProfileParams(_FloatsAccepted):
 
     ramp_accels_mps2: list[float] | None = Field(None, min_length=1)
     """Constant accelerations [m/s^2], each non-zero and within vehicle.accel_max_mps2,
-    of extra ramp profiles v0 + a t held at v_end (:func:`taec.speed_profile.ramp_grid`),
+    of extra ramp profiles v0 + a t held at v_end (:func:`taec.skills.speed_profile.ramp_grid`),
     a documented deviation from the paper's cubics. null: cubics only."""
 
     def settle_times(self) -> list[float]:
@@ -275,7 +275,7 @@ class VaeLossWeights(_FloatsAccepted):
 
 
 class DiversityParams(_FloatsAccepted):
-    """The skill-diversity check of the library and vae stages (:mod:`taec.diversity`).
+    """The skill-diversity check of the library and vae stages (:mod:`taec.skills.diversity`).
 
     Reference: the smooth feasible manoeuvres of one skill (steering linear in time,
     constant acceleration, within the vehicle's limits) from each initial speed.

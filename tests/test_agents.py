@@ -9,7 +9,7 @@ from taec.envs.scenarios import make_scenario
 from taec.methods.agents import METHODS, make_agent, method_env
 from taec.methods.skill_env import ActionRepeatWrapper, LatentSkillWrapper
 from taec.params import Params, load_params
-from taec.vae import SkillVAE, VaeConfig
+from taec.vae.model import SkillVAE, VaeConfig
 from tests.conftest import REPO
 
 

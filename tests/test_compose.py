@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from taec.compose import generate_raw, raw_from_frame, raw_to_frame
 from taec.params import Params
+from taec.skills.compose import generate_raw, raw_from_frame, raw_to_frame
 from tests.conftest import tiny_dict
 
 

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 import torch
 
-from taec import diversity as D
 from taec.kinematics import Bicycle
-from taec.library import Skills
 from taec.params import VehicleParams
-from taec.vae import SkillVAE, VaeConfig
+from taec.skills import diversity as D
+from taec.skills.library import Skills
+from taec.vae.model import SkillVAE, VaeConfig
 
 REPO = Path(__file__).resolve().parents[1]
 VEH = VehicleParams()

@@ -19,10 +19,12 @@ import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 
-EXEMPT = {REPO / "taec/__init__.py", REPO / "taec/params.py"}
-"""Not deps, on purpose. ``taec/__init__.py`` holds a docstring and ``__version__`` only
-(checked below). ``taec/params.py`` is the schema: stages track the params they read
-instead, so that a new key elsewhere does not rerun a day of training (dvc.yaml's header)."""
+DOC_ONLY_INITS = (REPO / "taec/__init__.py", REPO / "taec/vae/__init__.py")
+EXEMPT = {*DOC_ONLY_INITS, REPO / "taec/params.py"}
+"""Not deps, on purpose. ``taec/__init__.py`` and ``taec/vae/__init__.py`` hold a
+docstring (and ``__version__``) only (checked below). ``taec/params.py`` is the schema:
+stages track the params they read instead, so that a new key elsewhere does not rerun a
+day of training (dvc.yaml's header)."""
 
 
 def _is_type_checking(test: ast.expr) -> bool:
@@ -108,19 +110,20 @@ def test_every_module_a_stage_runs_is_a_dep(name: str, script: Path, deps: list[
 
 
 def test_the_follower_sees_imports_inside_functions_and_skips_type_checking() -> None:
-    # taec.diversity imports the VAE only for type checking, torch inside a function;
-    # the vae stage imports taec.vae_train, which imports taec.vae at the top.
-    assert REPO / "taec/vae.py" not in reachable_files(REPO / "taec/diversity.py")
-    assert REPO / "taec/vae.py" in reachable_files(REPO / "stages/vae.py")
+    # taec.skills.diversity imports the VAE only for type checking, torch inside a function;
+    # the vae stage imports taec.vae.train, which imports taec.vae.model at the top.
+    assert REPO / "taec/vae/model.py" not in reachable_files(REPO / "taec/skills/diversity.py")
+    assert REPO / "taec/vae/model.py" in reachable_files(REPO / "stages/vae.py")
     assert REPO / "taec/io.py" in reachable_files(REPO / "stages/generate.py")
 
 
-def test_exempt_init_holds_no_code() -> None:
-    tree = ast.parse((REPO / "taec/__init__.py").read_text())
+@pytest.mark.parametrize("init", DOC_ONLY_INITS, ids=lambda p: str(p.relative_to(REPO)))
+def test_exempt_init_holds_no_code(init: Path) -> None:
+    tree = ast.parse(init.read_text())
     body = tree.body
     assert isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
     rest = body[1:]
     assert all(
         isinstance(s, ast.Assign) and [t.id for t in s.targets] == ["__version__"]  # type: ignore[attr-defined]
         for s in rest
-    ), "taec/__init__.py now runs code: make it a dep of every stage instead of exempt"
+    ), f"{init} now runs code: make it a dep of every stage that imports it, not exempt"

@@ -16,8 +16,9 @@ import torch
 
 from taec.inputs import InputError, check_zip_input, read_parquet_input
 from taec.io import write_parquet
+from taec.layout import DataLayout
 from taec.params import load_params
-from taec.vae import SkillVAE, VaeConfig
+from taec.vae.model import SkillVAE, VaeConfig
 from tests.conftest import REPO, run_stage, tiny_dict, write_params
 
 
@@ -69,15 +70,14 @@ def _one_line_exit_2(proc: object) -> str:
 
 def test_vae_stage_on_a_truncated_library(tmp_path: Path) -> None:
     params = write_params(tmp_path / "params.yaml", tiny_dict())
-    library = tmp_path / "library"
-    library.mkdir()
-    _truncated_parquet(library / "skills.parquet")
-    out = tmp_path / "out"
+    horizon, latent = tiny_dict()["library"]["horizons"][0], tiny_dict()["vae"]["latent_dims"][0]
+    layout = DataLayout(tmp_path / "data")
+    layout.library(horizon).mkdir(parents=True)
+    _truncated_parquet(layout.library(horizon) / "skills.parquet")
+    out = layout.vae(horizon, latent)
     before = _digest(tmp_path)
-    horizon = str(tiny_dict()["library"]["horizons"][0])
-    latent = str(tiny_dict()["vae"]["latent_dims"][0])
-    args = ["--horizon", horizon, "--latent", latent, "--params", str(params)]
-    args += ["--library", str(library), "--out", str(out), "--checkpoint", str(tmp_path / "c.pt")]
+    args = ["--horizon", str(horizon), "--latent", str(latent), "--params", str(params)]
+    args += ["--data", str(layout.root)]
     line = _one_line_exit_2(run_stage("stages/vae.py", *args))
     assert "skills.parquet: unreadable" in line and f"dvc repro library@{horizon}" in line
     assert _digest(tmp_path) == before and not out.exists()
@@ -86,9 +86,10 @@ def test_vae_stage_on_a_truncated_library(tmp_path: Path) -> None:
 def test_library_stage_on_a_missing_raw_file(tmp_path: Path) -> None:
     params = write_params(tmp_path / "params.yaml", tiny_dict())
     horizon = str(tiny_dict()["library"]["horizons"][0])
-    args = ["--horizon", horizon, "--params", str(params), "--raw", str(tmp_path / "none.parquet")]
-    line = _one_line_exit_2(run_stage("stages/library.py", *args, "--out", str(tmp_path / "o")))
-    assert "none.parquet: no such file (build it: dvc repro generate)" in line
+    args = ["--horizon", horizon, "--params", str(params), "--data", str(tmp_path / "none")]
+    line = _one_line_exit_2(run_stage("stages/library.py", *args))
+    assert "trajectories.parquet: no such file (build it: dvc repro generate)" in line
+    assert not (tmp_path / "none").exists()
 
 
 def test_train_stage_on_a_damaged_vae(tmp_path: Path) -> None:

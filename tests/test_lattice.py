@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from taec import lattice
+from taec.skills import lattice
 
 
 def _grid() -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from taec.compose import generate_raw
-from taec.library import (
+from taec.params import Params
+from taec.skills.compose import generate_raw
+from taec.skills.library import (
     bin_sizes,
     build_library,
     filter_one_per_key,
@@ -17,7 +18,6 @@ from taec.library import (
     terminal_features,
     windows_per_trajectory,
 )
-from taec.params import Params
 from tests.conftest import tiny_dict
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from taec.layout import DataLayout
 from taec.params import ParamsError, load_params
 from tests.conftest import REPO, run_stage, tiny_dict, write_params
 
@@ -143,16 +144,16 @@ def _digest(root: Path) -> dict[str, str]:
 
 @pytest.mark.parametrize("stage", ["generate", "library"])
 def test_stage_exits_2_with_one_line_and_touches_nothing(tmp_path: Path, stage: str) -> None:
-    out = tmp_path / "out"
-    out.mkdir()
+    out = DataLayout(tmp_path / "data").raw  # generate's output; library@1 would read it
+    out.mkdir(parents=True)
     (out / "precious.parquet").write_bytes(b"earlier results")
     d = tiny_dict()
     d["library"]["horizons"] = [1, 7]
     params = write_params(tmp_path / "params.yaml", d)
     before = _digest(tmp_path)
-    args = [f"stages/{stage}.py", "--params", str(params), "--out", str(out)]
+    args = [f"stages/{stage}.py", "--params", str(params), "--data", str(tmp_path / "data")]
     if stage == "library":
-        args += ["--horizon", "1", "--raw", str(tmp_path / "missing.parquet")]
+        args += ["--horizon", "1"]
     r = run_stage(*args)
     assert r.returncode == 2, r.stderr
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
@@ -314,7 +315,7 @@ def test_unreadable_params_files_give_one_line(tmp_path: Path) -> None:
         with pytest.raises(ParamsError, match=expect) as e:
             load_params(path)
         assert "\n" not in str(e.value)
-    proc = run_stage("stages/generate.py", "--params", str(tmp_path), "--out", str(tmp_path / "o"))
+    proc = run_stage("stages/generate.py", "--params", str(tmp_path), "--data", str(tmp_path / "o"))
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert proc.stderr.strip().count("\n") == 0 and "is a directory" in proc.stderr
     assert not (tmp_path / "o").exists()

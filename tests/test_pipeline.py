@@ -150,14 +150,14 @@ def test_train_and_ablation_outputs(repo: Path) -> None:
             ]
             assert curve["iteration"].iloc[0] == 0 and curve["iteration"].iloc[-1] >= 20
             m = json.loads((d / "metrics.json").read_text())
-            assert m["seed"] == seed and m["final_iteration"] == curve["iteration"].iloc[-1]
+            assert m["seed"] == seed and m["last_iteration"] == curve["iteration"].iloc[-1]
             assert (d / "model.zip").stat().st_size > 0
             assert json.loads((d / "timing.json").read_text())["iterations"] >= 20
             index = pd.read_parquet(d / "recordings/index.parquet")
             assert (index["kind"] == "eval").sum() == len(curve)  # 1 episode per evaluation
             assert (d / "recordings" / index["rrd"].iloc[0]).stat().st_size > 0
         summary = json.loads((repo / summary_dir / "metrics.json").read_text())
-        assert summary["seeds"] == seeds and 0.0 <= summary["final_success_rate_mean"] <= 1.0
+        assert summary["seeds"] == seeds and 0.0 <= summary["last_success_rate_mean"] <= 1.0
         assert "success_rate_std" in pd.read_csv(repo / summary_dir / "curve.csv").columns
         assert (repo / summary_dir / "curve.png").read_bytes()[:4] == b"\x89PNG"
     assert not any((repo / "data/checkpoints").glob("train/*/*/seed*"))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from taec import speed_profile as spf
+from taec.skills import speed_profile as spf
 
 
 def _profiles() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

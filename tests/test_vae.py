@@ -14,13 +14,14 @@ import numpy as np
 import pytest
 import torch
 
-from taec.compose import generate_raw
 from taec.io import write_parquet
 from taec.kinematics import rollout_np
-from taec.library import build_library, skills_to_frame
+from taec.layout import DataLayout
 from taec.params import Params, VaeParams
-from taec.vae import SkillVAE, VaeConfig, reconstruction_errors, vae_loss
-from taec.vae_train import skills_tensor, train_vae
+from taec.skills.compose import generate_raw
+from taec.skills.library import build_library, skills_to_frame
+from taec.vae.model import SkillVAE, VaeConfig, reconstruction_errors, vae_loss
+from taec.vae.train import skills_tensor, train_vae
 from tests.conftest import REPO, tiny_dict, write_params
 
 
@@ -98,19 +99,20 @@ def _stage(args: list[str]) -> list[str]:
 
 
 def test_killed_training_resumes_from_its_checkpoint(params, skills, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
-    lib = tmp_path / "lib"
-    lib.mkdir()
-    write_parquet(skills_to_frame(skills), lib / "skills.parquet")
+    ref, run = DataLayout(tmp_path / "ref"), DataLayout(tmp_path / "run")
+    for layout in (ref, run):
+        layout.library(10).mkdir(parents=True)
+        write_parquet(skills_to_frame(skills), layout.library(10) / "skills.parquet")
     d = tiny_dict()
     d["vae"].update(epochs=8, checkpoint_every=1)
     prm = write_params(tmp_path / "params.yaml", d)
-    common = ["--horizon", "10", "--latent", "2", "--params", str(prm), "--library", str(lib)]
+    common = ["--horizon", "10", "--latent", "2", "--params", str(prm)]
     env = dict(os.environ, PYTHONPATH=str(REPO))
 
     # Uninterrupted reference.
-    ref_out = tmp_path / "ref"
+    ref_out = ref.vae(10, 2)
     subprocess.run(
-        _stage([*common, "--out", str(ref_out), "--checkpoint", str(tmp_path / "ref.pt")]),
+        _stage([*common, "--data", str(ref.root)]),
         cwd=REPO,
         env=env,
         check=True,
@@ -119,8 +121,8 @@ def test_killed_training_resumes_from_its_checkpoint(params, skills, tmp_path: P
     )
 
     # Killed after its first checkpoint, then run again.
-    out, ckpt = tmp_path / "out", tmp_path / "ckpt.pt"
-    args = _stage([*common, "--out", str(out), "--checkpoint", str(ckpt)])
+    out, ckpt = run.vae(10, 2), run.vae_checkpoint(10, 2)
+    args = _stage([*common, "--data", str(run.root)])
     proc = subprocess.Popen(
         args, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )

@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 from taec.envs.scenarios import ScenarioEnv, inner_config
 from taec.envs.scripted import careful_driver, pure_pursuit_action
-from taec.plots import plt, save_figure
+from taec.figures import plt, save_figure
 
 __all__ = [
     "plot_bev_channels",

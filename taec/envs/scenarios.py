@@ -42,6 +42,7 @@ different scenario in the same process.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -67,6 +68,7 @@ __all__ = [
     "SCENARIO_IDS",
     "make_scenario",
     "ScenarioEnv",
+    "Snapshot",
     "inner_env_class",
     "registered_class",
     "stock_env",
@@ -274,6 +276,21 @@ ROUTE_HALF_WIDTH_M = 2.0
 
 def _wrap_angle(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """The simulation's state at one step, as :meth:`ScenarioEnv.snapshot` reports it."""
+
+    ego: np.ndarray
+    """``(5,)`` x, y [m], heading [rad], length, width [m] (highway-env world frame)."""
+    speed_mps: float
+    others: np.ndarray
+    """``(N, 5)`` every other vehicle, as ``ego``."""
+    accel_mps2: float
+    """The ego's acceleration command of the last step [m/s^2] (0 before the first)."""
+    steer_rad: float
+    """The ego's steering command of the last step [rad]."""
 
 
 class ScenarioEnv(gym.Env):
@@ -563,6 +580,29 @@ class ScenarioEnv(gym.Env):
             "crashed": bool(ego.crashed),
             "route_offset_m": self.tracker.lateral_m,
         }
+
+    def snapshot(self) -> Snapshot:
+        """What the simulation shows now: the ego, the other vehicles, the ego's controls.
+
+        For observers (the recorder) that must not reach into highway-env's objects.
+        """
+        ego = self.ego
+        action = ego.action or {}
+        return Snapshot(
+            ego=np.array(
+                [ego.position[0], ego.position[1], ego.heading, ego.LENGTH, ego.WIDTH],
+                dtype=np.float64,
+            ),
+            speed_mps=float(ego.speed),
+            others=vehicles_array(self.inner.road.vehicles, exclude=ego),
+            accel_mps2=float(action.get("acceleration", 0.0)),
+            steer_rad=float(action.get("steering", 0.0)),
+        )
+
+    @property
+    def road_network(self) -> Any:
+        """The highway-env road network of the current episode (lanes, for drawing)."""
+        return self.inner.road.network
 
     def close(self) -> None:
         """Close highway-env underneath."""

@@ -33,7 +33,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from taec.methods.common import BevSpeedExtractor, GradientStepCounter
 from taec.methods.registry import METHODS, SKILL_METHODS, method_spec
 from taec.params import Params
-from taec.vae import SkillVAE
+from taec.vae.model import SkillVAE
 
 __all__ = [
     "METHODS",

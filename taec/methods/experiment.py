@@ -1,13 +1,15 @@
 """One experiment cell (a method on a scenario over several seeds): run, then write.
 
 Used by the ``train@scenario-method`` and ``ablation@T-z`` stages. The seeds run through
-:func:`taec.executor.run_jobs`; each seed's artefacts come back as bytes and the driver
-writes them, so the runs may execute anywhere. Outputs:
+:func:`taec.executor.run_jobs`; each seed's small artefacts come back as bytes, so the runs
+may execute anywhere, and recordings over :data:`taec.methods.run.INLINE_RECORDINGS_BYTES`
+come back as paths, which the driver hard-links (a cluster then needs shared storage).
+Outputs:
 
 * ``run_dir/seed{k}/``: ``curve.csv``, ``metrics.json``, ``timing.json``, ``model.zip``
   and ``recordings/`` (``index.parquet``, one ``.mcap`` and one ``.rrd`` per episode);
-* ``summary_dir/metrics.json``: mean and std over seeds of the final figures, plus each
-  seed's (a DVC metrics file);
+* ``summary_dir/metrics.json``: mean and std over seeds of the last evaluation's figures
+  (``last_*``) and the best, plus each seed's (a DVC metrics file);
 * ``summary_dir/curve.csv``: the seed-mean curve with std bands (a DVC plot), and
   ``summary_dir/curve.png``: every seed and the mean.
 
@@ -17,6 +19,8 @@ Both directories are swapped in whole; checkpoints are deleted only after that.
 from __future__ import annotations
 
 import io
+import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,19 +28,20 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from taec.curves import seed_mean
 from taec.executor import run_jobs
+from taec.figures import plt, save_figure  # taec.figures selects the Agg backend
 from taec.io import staged_dir, write_csv, write_json
 from taec.methods.checkpoint import remove_checkpoint
 from taec.methods.run import RunResult, RunSpec, train_run
 from taec.params import Params
-from taec.plots import plt, save_figure  # taec.plots selects the Agg backend
 
-__all__ = ["Cell", "run_cell", "summarise", "mean_curve"]
+__all__ = ["Cell", "run_cell", "summarise", "mean_curve", "place_file"]
 
 _SUMMARY_KEYS = (
-    "final_success_rate",
-    "final_road_completion",
-    "final_crash_rate",
+    "last_success_rate",
+    "last_road_completion",
+    "last_crash_rate",
     "best_success_rate",
 )
 
@@ -73,24 +78,14 @@ class Cell:
 
 
 def mean_curve(curves: dict[int, pd.DataFrame]) -> pd.DataFrame:
-    """Seed-mean curve: one row per evaluation index, means and stds of each column.
-
-    Rows are matched by position (every seed evaluates at the same iterations); the
-    result is as long as the shortest curve.
-    """
-    n = min(len(c) for c in curves.values())
-    stacked = np.stack([c.iloc[:n].to_numpy(dtype=np.float64) for c in curves.values()])
-    cols = list(next(iter(curves.values())).columns)
-    out = pd.DataFrame(stacked.mean(0), columns=cols)
-    for name in ("success_rate", "road_completion", "mean_return"):
-        out[f"{name}_std"] = stacked[:, :, cols.index(name)].std(0)
-    out["iteration"] = out["iteration"].round().astype(np.int64)
-    out["seeds"] = len(curves)
-    return out
+    """The cell's seed-mean curve (:func:`taec.curves.seed_mean`: every curve column, the
+    std of :data:`taec.curves.BANDED`), as the report averages seeds too."""
+    return seed_mean(curves)
 
 
 def summarise(results: list[RunResult]) -> dict[str, Any]:
-    """Mean and std over seeds of the final figures, and every seed's metrics."""
+    """Mean and std over seeds of the last and best evaluation figures, and every seed's
+    metrics."""
     out: dict[str, Any] = {"seeds": [r.spec.seed for r in results]}
     for key in _SUMMARY_KEYS:
         v = np.array([r.metrics[key] for r in results], dtype=np.float64)
@@ -117,6 +112,28 @@ def _plot(curves: dict[int, pd.DataFrame], mean: pd.DataFrame, title: str, path:
     save_figure(fig, path)
 
 
+def _read(src: bytes | Path) -> bytes:
+    return src if isinstance(src, bytes) else src.read_bytes()
+
+
+def place_file(src: bytes | Path, dest: Path) -> None:
+    """Write a file a run shipped as bytes, or hard-link (else copy) one it left on storage
+    this machine shares; the original stays until the run's checkpoint is removed."""
+    if isinstance(src, bytes):
+        dest.write_bytes(src)
+        return
+    if not src.is_file():
+        raise FileNotFoundError(
+            f"{src}: a run's file is not on this machine's storage. Its worker wrote it"
+            " elsewhere: share the data root with the cluster, or record less"
+            " (recording.train_every_episodes)"
+        )
+    try:
+        os.link(src, dest)
+    except OSError:  # another filesystem, or no hard links
+        shutil.copy2(src, dest)
+
+
 def run_cell(cell: Cell, params: Params, address: str = "local") -> list[RunResult]:
     """Train every seed of ``cell``, write its outputs; return the results in seed order."""
     specs = cell.specs()
@@ -128,20 +145,20 @@ def run_cell(cell: Cell, params: Params, address: str = "local") -> list[RunResu
         cpus_per_job=params.train.cpus_per_run,
         address=address,
         on_result=lambda r: print(
-            f"{r.spec.name}: success {r.metrics['final_success_rate']:.0%}, completion "
-            f"{r.metrics['final_road_completion']:.2f} at iteration {r.metrics['final_iteration']}"
+            f"{r.spec.name}: success {r.metrics['last_success_rate']:.0%}, completion "
+            f"{r.metrics['last_road_completion']:.2f} at iteration {r.metrics['last_iteration']}"
             + (f" (resumed at {r.resumed_from_iteration})" if r.resumed_from_iteration else ""),
             flush=True,
         ),
     )
-    curves = {r.spec.seed: pd.read_csv(io.BytesIO(r.files["curve.csv"])) for r in results}
+    curves = {r.spec.seed: pd.read_csv(io.BytesIO(_read(r.files["curve.csv"]))) for r in results}
     with staged_dir(cell.run_dir) as tmp:
         for r in results:
             seed_dir = tmp / f"seed{r.spec.seed}"
             seed_dir.mkdir()
-            for name, blob in r.files.items():
+            for name, src in r.files.items():
                 (seed_dir / name).parent.mkdir(parents=True, exist_ok=True)
-                (seed_dir / name).write_bytes(blob)
+                place_file(src, seed_dir / name)
     mean = mean_curve(curves)
     with staged_dir(cell.summary_dir) as tmp:
         write_json(summarise(results), tmp / "metrics.json")
@@ -150,9 +167,9 @@ def run_cell(cell: Cell, params: Params, address: str = "local") -> list[RunResu
     for spec in specs:
         remove_checkpoint(Path(spec.checkpoint_dir))
         remove_checkpoint(spec.recordings_dir)
-    rates = [r.metrics["final_success_rate"] for r in results]
+    rates = [r.metrics["last_success_rate"] for r in results]
     print(
-        f"{cell.label or f'{cell.scenario}/{cell.method}'}: final success per seed {rates}"
+        f"{cell.label or f'{cell.scenario}/{cell.method}'}: last success per seed {rates}"
         f" -> {cell.run_dir}",
         flush=True,
     )

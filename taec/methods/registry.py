@@ -24,7 +24,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from taec.methods.sac_shared import SharedFeaturesSAC
 from taec.methods.skill_env import ActionRepeatWrapper, LatentSkillWrapper, check_skill_env
 from taec.params import Params
-from taec.vae import SkillVAE
+from taec.vae.model import SkillVAE
 
 __all__ = [
     "Learner",

@@ -36,6 +36,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecEnv
 from tqdm import tqdm
 
+from taec.curves import CURVE_COLUMNS
 from taec.envs.scenarios import make_scenario
 from taec.methods.agents import Agent, make_agent, method_env
 from taec.methods.checkpoint import (
@@ -51,26 +52,14 @@ from taec.methods.introspect import entropy_coefficient, state_value
 from taec.methods.registry import method_spec
 from taec.params import Params
 from taec.recording.session import RunRecordings
-from taec.vae import SkillVAE
+from taec.vae.model import SkillVAE
 
-__all__ = ["RunSpec", "RunResult", "EvalEveryIterations", "train_run"]
+__all__ = ["RunSpec", "RunResult", "EvalEveryIterations", "train_run", "INLINE_RECORDINGS_BYTES"]
 
-CURVE_COLUMNS = (
-    "iteration",
-    "wall_time_s",
-    "env_steps",
-    "success_rate",
-    "road_completion",
-    "crash_rate",
-    "off_road_rate",
-    "timeout_rate",
-    "mean_return",
-    "mean_decisions",
-    "saturation",
-    "discounted_return",
-    "initial_value",
-    "ent_coef",
-)
+INLINE_RECORDINGS_BYTES = 64 * 1024**2
+"""Recordings up to this size come back with a run's result as bytes (no shared storage
+needed, e.g. Ray workers on other machines); larger ones come back as paths, which the
+driver links or copies (a 100k-iteration seed at the default recording rate is GBs)."""
 
 
 @dataclass(frozen=True)
@@ -100,12 +89,14 @@ class RunSpec:
 
 @dataclass
 class RunResult:
-    """A finished run: its curve, final metrics and files (name -> bytes)."""
+    """A finished run: its curve, last and best metrics and files."""
 
     spec: RunSpec
     curve: list[dict[str, Any]]
     metrics: dict[str, Any]
-    files: dict[str, bytes] = field(default_factory=dict)
+    files: dict[str, bytes | Path] = field(default_factory=dict)
+    """Name -> the file's bytes, or (recordings over :data:`INLINE_RECORDINGS_BYTES`)
+    its path on the storage the run wrote it to."""
     resumed_from_iteration: int = 0
 
 
@@ -237,19 +228,23 @@ def _resume(agent: Agent, ckpt: Path, env: VecEnv, device: str) -> Agent:
     return Agent(agent.method, agent.env, model, counter)
 
 
-def _final_metrics(curve: list[dict[str, Any]]) -> dict[str, Any]:
-    """Final and best evaluation figures of a curve (deterministic: no wall time)."""
+def _run_metrics(curve: list[dict[str, Any]]) -> dict[str, Any]:
+    """The last and the best evaluation of a curve (deterministic: no wall time).
+
+    ``last_*``, not ``final_*``: "final" is the report's mean over the last
+    ``report.final_window`` evaluations (:func:`taec.curves.final_window`), one definition.
+    """
     last = curve[-1]
     best = max(curve, key=lambda r: (r["success_rate"], r["road_completion"]))
     return {
-        "final_iteration": int(last["iteration"]),
-        "final_success_rate": float(last["success_rate"]),
-        "final_road_completion": float(last["road_completion"]),
-        "final_crash_rate": float(last["crash_rate"]),
-        "final_mean_return": float(last["mean_return"]),
+        "last_iteration": int(last["iteration"]),
+        "last_success_rate": float(last["success_rate"]),
+        "last_road_completion": float(last["road_completion"]),
+        "last_crash_rate": float(last["crash_rate"]),
+        "last_mean_return": float(last["mean_return"]),
         "best_success_rate": float(best["success_rate"]),
         "best_success_iteration": int(best["iteration"]),
-        "final_env_steps": int(last["env_steps"]),
+        "last_env_steps": int(last["env_steps"]),
     }
 
 
@@ -279,7 +274,7 @@ def _checkpoint(ckpt: Path, model: Any, state: RunState, recordings: RunRecordin
 def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult:
     """Train ``spec`` to its iteration budget, resuming a matching checkpoint.
 
-    Returns the curve, ``metrics`` (final and best success and completion; no wall
+    Returns the curve, ``metrics`` (last and best success and completion; no wall
     time, so equal seeds give equal metrics on CPU) and ``files``: ``curve.csv``,
     ``metrics.json``, ``timing.json`` (wall time [s], iterations/s, env steps/s, resume
     point) and ``model.zip``.
@@ -342,7 +337,7 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
     finally:
         for env in (*scenarios, eval_scenario):
             env.close()
-    metrics = _final_metrics(cb.curve)
+    metrics = _run_metrics(cb.curve)
     metrics.update({"scenario": spec.scenario, "method": spec.method, "seed": spec.seed})
     wall = cb.state.wall_time_s
     timing = {
@@ -354,9 +349,9 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
         "resumed_from_iteration": resumed,
         "device": device,
     }
-    files = _files(agent, cb.curve, metrics)
+    files: dict[str, bytes | Path] = dict(_files(agent, cb.curve, metrics))
     if recordings is not None:
-        files.update(recordings.files())
+        files.update(recordings.files(INLINE_RECORDINGS_BYTES))
     files["timing.json"] = (json.dumps(timing, indent=2, sort_keys=True) + "\n").encode()
     return RunResult(spec, cb.curve, metrics, files, resumed)
 

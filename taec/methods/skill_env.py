@@ -22,8 +22,8 @@ from gymnasium import spaces
 
 from taec.kinematics import Bicycle
 from taec.params import Params
-from taec.recording.episode import find_recorder
-from taec.vae import SkillVAE
+from taec.recording.episode import PLAN_ATTR
+from taec.vae.model import SkillVAE
 
 __all__ = ["LatentSkillWrapper", "ActionRepeatWrapper", "skill_to_world", "check_skill_env"]
 
@@ -114,7 +114,6 @@ class LatentSkillWrapper(_MultiStep):
         self._scale = np.array([bike.accel_max_mps2, bike.steer_max_rad])
         self.last_plan: np.ndarray | None = None
         """World-frame decoded states ``(T + 1, 4)`` of the latest decision."""
-        self._recorder = find_recorder(env)
 
     def _ego(self) -> Any:
         """The controlled highway-env vehicle of the wrapped ScenarioEnv."""
@@ -134,8 +133,8 @@ class LatentSkillWrapper(_MultiStep):
         controls, states = self.decode(np.asarray(action, dtype=np.float64))
         ego = self._ego()
         self.last_plan = skill_to_world(states, ego.position[0], ego.position[1], ego.heading)
-        if self._recorder is not None:  # draw the skill where it was planned
-            self._recorder.note_plan(self.last_plan)
+        if self.env.has_wrapper_attr(PLAN_ATTR):  # a recorder below: draw it where planned
+            self.env.set_wrapper_attr(PLAN_ATTR, self.last_plan, force=False)
         normalised = (controls / self._scale).astype(np.float32)[: self.execute_steps]
         obs, r, term, trunc, info = self._run(normalised)
         info["skill_plan_world"] = self.last_plan

@@ -1,10 +1,13 @@
 """What one recorded episode holds, and the wrapper that captures it step by step.
 
 :class:`EpisodeRecorder` wraps a :class:`~taec.envs.scenarios.ScenarioEnv` directly (below
-any skill or action-repeat wrapper), so it sees every simulation step. At the end of an
-episode it hands the finished :class:`EpisodeLog` to a sink (see
-:mod:`taec.recording.writer`). Everything is kept in highway-env world coordinates;
-the writers convert to the display frame (:mod:`taec.recording.scene`).
+any skill or action-repeat wrapper), so it sees every simulation step. It reads only what
+the env reports: each step's ``info`` and :meth:`ScenarioEnv.snapshot`, never highway-env's
+objects. A wrapper above that plans several steps at once (the skill wrapper) hands its
+plan down with gymnasium's ``env.set_wrapper_attr(PLAN_ATTR, plan)``; the recorder attaches
+it to the next step. At the end of an episode it hands the finished :class:`EpisodeLog` to
+a sink (see :mod:`taec.recording.writer`). Everything is kept in highway-env world
+coordinates; the writers convert to the display frame (:mod:`taec.recording.scene`).
 """
 
 from __future__ import annotations
@@ -16,10 +19,13 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from taec.envs.bev import vehicles_array
 from taec.recording.scene import RoadLines, road_lines
 
-__all__ = ["StepRecord", "EpisodeLog", "EpisodeRecorder", "find_recorder"]
+__all__ = ["StepRecord", "EpisodeLog", "EpisodeRecorder", "PLAN_ATTR"]
+
+PLAN_ATTR = "pending_plan"
+"""The recorder's attribute a wrapper above sets (``env.set_wrapper_attr``) to attach a
+world-frame plan ``(T + 1, 4)`` to the next step."""
 
 
 @dataclass
@@ -65,16 +71,6 @@ class EpisodeLog:
         return [self.initial, *self.steps]
 
 
-def find_recorder(env: gym.Env) -> EpisodeRecorder | None:
-    """The :class:`EpisodeRecorder` in ``env``'s wrapper chain, if any."""
-    e: Any = env
-    while e is not None:
-        if isinstance(e, EpisodeRecorder):
-            return e
-        e = getattr(e, "env", None)
-    return None
-
-
 class EpisodeRecorder(gym.Wrapper):
     """Capture episodes of a ScenarioEnv and pass each finished one to ``sink``.
 
@@ -105,29 +101,26 @@ class EpisodeRecorder(gym.Wrapper):
         self.log: EpisodeLog | None = None
         self._with_bev = False
         self._return = 0.0
-        self._pending_plan: np.ndarray | None = None
+        self.pending_plan: np.ndarray | None = None
+        """A plan set from above (:data:`PLAN_ATTR`), attached to the next step."""
         self.episodes_started = 0
         self._roads: dict[Any, RoadLines] = {}
 
     # ------------------------------------------------------------------ capture
     def _frame(self, step: int, obs: Any, reward: float, terms: dict[str, float]) -> StepRecord:
         sc: Any = self.env.unwrapped
-        ego = sc.ego
-        action = ego.action or {}
+        now = sc.snapshot()
         bev = None
         if self._with_bev and step % self.bev_every == 0:
             bev = np.array(obs["bev"], dtype=np.uint8, copy=True)
         return StepRecord(
             step=step,
             time_s=step * sc.dt,
-            ego=np.array(
-                [ego.position[0], ego.position[1], ego.heading, ego.LENGTH, ego.WIDTH],
-                dtype=np.float64,
-            ),
-            speed_mps=float(ego.speed),
-            others=self._near(vehicles_array(sc.inner.road.vehicles, exclude=ego), ego.position),
-            accel_mps2=float(action.get("acceleration", 0.0)),
-            steer_rad=float(action.get("steering", 0.0)),
+            ego=now.ego,
+            speed_mps=now.speed_mps,
+            others=self._near(now.others, now.ego[:2]),
+            accel_mps2=now.accel_mps2,
+            steer_rad=now.steer_rad,
             reward=float(reward),
             reward_terms={k: float(v) for k, v in terms.items()},
             bev=bev,
@@ -147,10 +140,6 @@ class EpisodeRecorder(gym.Wrapper):
             self._roads[key] = road_lines(network, route.points)
         return self._roads[key]
 
-    def note_plan(self, plan_world: np.ndarray) -> None:
-        """Attach a decoded skill ``(T + 1, 4)`` (world frame) to the next step."""
-        self._pending_plan = np.array(plan_world, dtype=np.float64, copy=True)
-
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
         """Reset the env and start capturing, if the context says this episode records."""
         self._finish_unended()
@@ -163,11 +152,11 @@ class EpisodeRecorder(gym.Wrapper):
             sc: Any = self.env.unwrapped
             meta = {**self.meta, **{k: v for k, v in ctx.items() if k not in ("record", "bev")}}
             meta["episode_seed"] = -1 if seed is None else int(seed)
-            road = self._road(sc.inner.road.network, sc.route)
+            road = self._road(sc.road_network, sc.route)
             episode_id = str(ctx.get("episode_id", f"episode{self.episodes_started:06d}"))
             self.log = EpisodeLog(episode_id, meta, road, self._frame(0, obs, 0.0, {}), sc.dt)
             self._return = 0.0
-        self._pending_plan = None
+        self.pending_plan = None
         return obs, info
 
     def step(self, action: Any) -> Any:
@@ -176,7 +165,8 @@ class EpisodeRecorder(gym.Wrapper):
         if self.log is not None:
             terms = info.get("reward_terms", {})
             rec = self._frame(int(info["steps"]), obs, float(reward), terms)
-            rec.plan, self._pending_plan = self._pending_plan, None
+            plan, self.pending_plan = self.pending_plan, None
+            rec.plan = None if plan is None else np.array(plan, dtype=np.float64, copy=True)
             self.log.steps.append(rec)
             self._return += float(reward)
             if term or trunc:

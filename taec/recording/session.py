@@ -107,8 +107,17 @@ class RunRecordings:
         """``env`` (a ScenarioEnv) recording every evaluation episode, with the BEV."""
         return self._recorder(env, self._eval_context)
 
-    def files(self) -> dict[str, bytes]:
-        """Every file, index included, as ``{"recordings/<name>": bytes}``."""
+    def files(self, inline_limit_bytes: int) -> dict[str, bytes | Path]:
+        """Every file, index included, keyed ``"recordings/<name>"``.
+
+        The values are the files' bytes when they total at most ``inline_limit_bytes``:
+        they then travel with the run's result and need no shared storage. Otherwise
+        they are the files' paths, and whoever collects the result must see this
+        machine's storage (one machine, or a filesystem the cluster shares): a run's
+        recordings can be GBs, too much to pass through Ray's object store.
+        """
         self.writer.flush_index()
         d = self.writer.directory
-        return {f"recordings/{p.name}": p.read_bytes() for p in sorted(d.iterdir()) if p.is_file()}
+        paths = [p for p in sorted(d.iterdir()) if p.is_file()]
+        inline = sum(p.stat().st_size for p in paths) <= inline_limit_bytes
+        return {f"recordings/{p.name}": p.read_bytes() if inline else p for p in paths}

@@ -29,6 +29,7 @@ from typing import Any
 import pandas as pd
 
 from taec.io import write_csv, write_json
+from taec.layout import DataLayout
 from taec.params import Params
 from taec.report.ceiling import load_ceiling
 from taec.report.claims import CONVERGED_ITERATIONS, VERDICTS, check_claims
@@ -72,15 +73,16 @@ def _plain(value: Any) -> Any:
 def _stage_metrics(data: Path, params: Params) -> tuple[pd.DataFrame, pd.DataFrame, list[str]]:
     """The VAE and library metrics tables, and the names of absent files."""
     missing, vae_rows, lib_rows = [], [], []
+    layout = DataLayout(data)
     for t in params.library.horizons:
-        path = data / "library" / f"T{t}" / "metrics.json"
+        path = layout.library(t) / "metrics.json"
         if path.is_file():
             m = json.loads(path.read_text())
             lib_rows.append({"horizon": t, "kept": m.get("kept"), "sliced": m.get("sliced")})
         else:
             missing.append(f"library T{t}: {path} missing")
         for z in params.vae.latent_dims:
-            path = data / "vae" / f"T{t}_z{z}" / "metrics.json"
+            path = layout.vae(t, z) / "metrics.json"
             if not path.is_file():
                 missing.append(f"vae T{t}_z{z}: {path} missing")
                 continue
@@ -101,12 +103,14 @@ def _stage_metrics(data: Path, params: Params) -> tuple[pd.DataFrame, pd.DataFra
 def _copy_stage_figures(data: Path, params: Params, figures: Path) -> list[str]:
     """Copy Fig. 3 (library of the main horizon) and Fig. 9 (main VAE); return what is absent."""
     t, z = params.vae.main_horizon, params.vae.main_latent_dim
+    layout = DataLayout(data)
+    lib, vae = layout.library(t), layout.vae(t, z)
     wanted = {
-        data / "library" / f"T{t}" / "fig3a_paths.png": "fig3a_paths.png",
-        data / "library" / f"T{t}" / "fig3b_speed.png": "fig3b_speed.png",
-        data / "library" / f"T{t}" / "fig3c_occupancy.png": "fig3c_occupancy.png",
-        data / "vae" / f"T{t}_z{z}" / "fig9_latent.png": "fig9_latent.png",
-        data / "vae" / f"T{t}_z{z}" / "fig_reconstructions.png": "fig9_reconstructions.png",
+        lib / "fig3a_paths.png": "fig3a_paths.png",
+        lib / "fig3b_speed.png": "fig3b_speed.png",
+        lib / "fig3c_occupancy.png": "fig3c_occupancy.png",
+        vae / "fig9_latent.png": "fig9_latent.png",
+        vae / "fig_reconstructions.png": "fig9_reconstructions.png",
     }
     absent = []
     for src, name in wanted.items():

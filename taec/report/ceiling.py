@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from taec.layout import DataLayout
+
 __all__ = ["load_ceiling", "CEILING_COLUMNS"]
 
 CEILING_COLUMNS = [
@@ -30,7 +32,7 @@ def load_ceiling(data: Path, scenarios: Sequence[str]) -> tuple[pd.DataFrame, li
     """
     rows, missing = [], []
     for name in scenarios:
-        path = data / "scenarios" / name / "summary.json"
+        path = DataLayout(data).scenario(name) / "summary.json"
         ref = json.loads(path.read_text()).get("reference_drivers") if path.is_file() else None
         if not ref or "careful" not in ref or "follower" not in ref:
             missing.append(f"ceiling {name}: no reference drivers in {path}")

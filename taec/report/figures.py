@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from taec.figures import plt, save_figure  # taec.figures selects the Agg backend
 from taec.methods.registry import REGISTRY
-from taec.plots import plt, save_figure  # taec.plots selects the Agg backend
 from taec.report.runs import CellRuns
 
 __all__ = ["plot_fig7", "plot_fig10", "METHOD_LABELS"]

@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from taec.curves import final_window, seed_mean
+from taec.layout import DataLayout
 from taec.params import Params
 
 __all__ = ["CellSpec", "CellRuns", "expected_cells", "load_cell", "seed_mean_curve"]
@@ -64,8 +66,8 @@ class CellRuns:
         return seed_mean_curve(self)
 
     def final_per_seed(self, window: int, metric: str = "success_rate") -> list[float]:
-        """Each loaded seed's mean of ``metric`` over its last ``window`` evaluations."""
-        return [float(c[metric].iloc[-window:].mean()) for c in self.curves.values()]
+        """Each loaded seed's :func:`taec.curves.final_window` of ``metric``."""
+        return [final_window(c, window, metric) for c in self.curves.values()]
 
     def first_reaching(self, threshold: float) -> pd.Series | None:
         """The first row of :attr:`mean` whose success rate reaches ``threshold``, or None."""
@@ -85,13 +87,14 @@ class CellRuns:
 
 def expected_cells(params: Params, data: Path) -> list[CellSpec]:
     """Every train and ablation cell ``params`` defines, with paths under ``data``."""
+    layout = DataLayout(data)
     cells = [
         CellSpec(
             kind="train",
             scenario=s,
             method=m,
             name=f"{s}/{m}",
-            run_dir=data / "runs" / s / m,
+            run_dir=layout.runs(s, m),
             seeds=tuple(params.train.seeds),
             iterations=params.train.iterations,
         )
@@ -105,7 +108,7 @@ def expected_cells(params: Params, data: Path) -> list[CellSpec]:
             scenario=ab.scenario,
             method="taec",
             name=f"T{t}_z{z}",
-            run_dir=data / "ablation" / f"T{t}_z{z}",
+            run_dir=layout.ablation(t, z),
             seeds=tuple(ab.seeds),
             iterations=ab.iterations,
             horizon=t,
@@ -143,7 +146,8 @@ def load_cell(spec: CellSpec) -> CellRuns:
 
 
 def seed_mean_curve(runs: CellRuns) -> pd.DataFrame:
-    """Mean and std over the loaded seeds at the iterations every seed evaluated.
+    """Mean and std over the loaded seeds at the iterations every seed evaluated
+    (:func:`taec.curves.seed_mean`, as the train stage's per-cell curve), with bands.
 
     Returns:
         One row per common evaluation: ``iteration``, ``wall_time_s`` (seed mean [s]),
@@ -152,23 +156,16 @@ def seed_mean_curve(runs: CellRuns) -> pd.DataFrame:
         ``*_hi`` (mean -/+ std, clipped to [0, 1]) and ``seeds`` (how many). Empty when
         no seed loaded.
     """
-    cols = ["iteration", "wall_time_s", "env_steps", "success_rate", "road_completion"]
-    if not runs.curves:
-        return pd.DataFrame(columns=cols)
-    common = set.intersection(*(set(c["iteration"]) for c in runs.curves.values()))
-    its = np.array(sorted(common), dtype=np.int64)
-    stacked = np.stack(
-        [
-            c.set_index("iteration").loc[its, cols[1:]].to_numpy(np.float64)
-            for c in runs.curves.values()
-        ]
-    )
-    mean, std = stacked.mean(0), stacked.std(0)
-    out = pd.DataFrame({"iteration": its, "wall_time_s": mean[:, 0], "env_steps": mean[:, 1]})
-    for j, name in enumerate(cols[3:], start=2):
-        out[name] = mean[:, j]
-        out[f"{name}_std"] = std[:, j]
-        out[f"{name}_lo"] = np.clip(mean[:, j] - std[:, j], 0.0, 1.0)
-        out[f"{name}_hi"] = np.clip(mean[:, j] + std[:, j], 0.0, 1.0)
-    out["seeds"] = len(runs.curves)
+    rates = ("success_rate", "road_completion")
+    m = seed_mean(runs.curves, ("wall_time_s", "env_steps", *rates), std_of=rates)
+    if m.empty:
+        return pd.DataFrame(columns=list(_CURVE_COLUMNS))
+    out = m[["iteration", "wall_time_s", "env_steps"]].copy()
+    for name in rates:
+        mean, std = m[name].to_numpy(), m[f"{name}_std"].to_numpy()
+        out[name] = mean
+        out[f"{name}_std"] = std
+        out[f"{name}_lo"] = np.clip(mean - std, 0.0, 1.0)
+        out[f"{name}_hi"] = np.clip(mean + std, 0.0, 1.0)
+    out["seeds"] = m["seeds"]
     return out

@@ -41,6 +41,8 @@ from pathlib import Path
 
 import yaml
 
+from taec.layout import DataLayout
+
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[2]
 PY = sys.executable
@@ -103,10 +105,11 @@ class Job:
 
     @property
     def run_rel(self) -> Path:
-        """The run's directory relative to a data root (the stages' layout)."""
+        """The run's directory relative to a data root (:class:`taec.layout.DataLayout`)."""
+        rel = DataLayout(Path())
         if self.kind == "train":
-            return Path("runs") / self.scenario / self.method / f"seed{self.seed}"
-        return Path("ablation") / f"T{self.horizon}_z{self.latent}" / f"seed{self.seed}"
+            return rel.runs(self.scenario, self.method) / f"seed{self.seed}"
+        return rel.ablation(self.horizon, self.latent) / f"seed{self.seed}"
 
 
 def campaign_params(base: Path = REPO / "params.yaml") -> dict:
@@ -183,54 +186,35 @@ def _stage(args: list[str], log: Path) -> None:
 
 
 def _prerequisites(p: dict, needed: set[tuple[int, int]], root: Path, results: Path) -> None:
-    """Raw trajectories, the libraries and the VAEs the jobs need, under ``root/shared``;
-    their ``metrics.json`` go to ``results`` for the report."""
-    shared, params = root / "shared", _write_params(p, root / "params.yaml")
+    """Raw trajectories, the libraries and the VAEs the jobs need, in the data layout under
+    ``root/shared``; their ``metrics.json`` go to ``results`` for the report."""
+    shared, params = DataLayout(root / "shared"), _write_params(p, root / "params.yaml")
     log = root / "prerequisites.log"
-    raw = shared / "raw/trajectories.parquet"
 
     def build(target: Path, stage: str, *args: object) -> None:  # once: skip what exists
         if not target.is_file():
-            _stage([f"stages/{stage}.py", *map(str, args), "--params", str(params)], log)
+            argv = [f"stages/{stage}.py", *map(str, args), "--params", str(params)]
+            _stage([*argv, "--data", str(shared.root)], log)
 
-    build(raw, "generate", "--out", shared / "raw")
+    build(shared.raw_trajectories, "generate")
     for t in sorted({t for t, _ in needed}):
-        lib = shared / f"library/T{t}"
-        build(lib / "skills.parquet", "library", "--horizon", t, "--raw", raw, "--out", lib)
+        build(shared.library(t) / "skills.parquet", "library", "--horizon", t)
     for t, z in sorted(needed):
-        out = shared / f"vae/T{t}_z{z}"
-        ckpt = root / f"ckpt_vae_T{t}_z{z}"
-        build(
-            out / "model.pt",
-            "vae",
-            "--horizon",
-            t,
-            "--latent",
-            z,
-            "--library",
-            shared / f"library/T{t}",
-            "--out",
-            out,
-            "--checkpoint",
-            ckpt,
-        )
-        _keep(out / "metrics.json", results / f"vae/T{t}_z{z}/metrics.json")
+        build(shared.vae_model(t, z), "vae", "--horizon", t, "--latent", z)
+        _keep(shared.vae(t, z) / "metrics.json", results / f"vae/T{t}_z{z}/metrics.json")
     for t in sorted({t for t, _ in needed}):
-        _keep(shared / f"library/T{t}/metrics.json", results / f"library/T{t}/metrics.json")
+        _keep(shared.library(t) / "metrics.json", results / f"library/T{t}/metrics.json")
 
 
 def _scenarios(p: dict, root: Path, results: Path) -> None:
     """The careful driver and the follower on the campaign's scenarios (the ceiling)."""
-    params, log = root / "params.yaml", root / "prerequisites.log"
+    params, log, shared = root / "params.yaml", root / "prerequisites.log", root / "shared"
     for name in p["scenarios"]["names"]:
         out = results / f"scenarios/{name}/summary.json"
         if not out.is_file():
-            tmp = root / f"shared/scenarios/{name}"
-            _stage(
-                ["stages/scenario.py", "--name", name, "--params", str(params), "--out", str(tmp)],
-                log,
-            )
-            _keep(tmp / "summary.json", out)
+            argv = ["stages/scenario.py", "--name", name, "--params", str(params)]
+            _stage([*argv, "--data", str(shared)], log)
+            _keep(DataLayout(shared).scenario(name) / "summary.json", out)
 
 
 def _keep(src: Path, dest: Path) -> None:

@@ -23,7 +23,7 @@ from taec.envs.scenarios import make_scenario
 from taec.methods.agents import method_env
 from taec.methods.sac_shared import SharedFeaturesSAC
 from taec.params import load_params
-from taec.vae import SkillVAE
+from taec.vae.model import SkillVAE
 
 HERE = Path(__file__).resolve().parent
 

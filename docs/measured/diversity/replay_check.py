@@ -18,7 +18,7 @@ import highway_env  # noqa: F401  (registers the envs)
 import numpy as np
 import torch
 
-from taec.vae import SkillVAE
+from taec.vae.model import SkillVAE
 
 
 def main(path: str) -> None:

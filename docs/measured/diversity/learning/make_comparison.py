@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from taec.plots import plt, save_figure
+from taec.figures import plt, save_figure
 
 HERE = Path(__file__).resolve().parent
 SCENARIOS = ("roundabout", "intersection")

@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from taec.compose import RawTrajectories
 from taec.params import LibraryBins
+from taec.skills.compose import RawTrajectories
 
 __all__ = [
     "Skills",

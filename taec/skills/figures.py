@@ -1,44 +1,22 @@
-"""Figures of the skill library, after the paper's Fig. 3 (PNG, Agg backend)."""
+"""Figures of the skill library, after the paper's Fig. 3, and of its diversity (PNG)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+import numpy as np
+from matplotlib.collections import LineCollection
+from matplotlib.colors import LogNorm
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
-from matplotlib.colors import LogNorm  # noqa: E402
-
-from taec.io import atomic_path  # noqa: E402
+from taec.figures import plt, save_figure, subsample
 
 __all__ = [
-    "save_figure",
-    "subsample",
     "plot_path_fan",
     "plot_speed_fan",
     "plot_endpoint_occupancy",
     "plot_diversity",
 ]
-
-_MAX_LINES = 3000
-
-
-def save_figure(fig: plt.Figure, final: str | Path) -> None:
-    """Save ``fig`` as PNG atomically, with no timestamp metadata, and close it."""
-    with atomic_path(final) as tmp:
-        fig.savefig(tmp, format="png", dpi=120, metadata={"Software": None})
-    plt.close(fig)
-
-
-def subsample(n: int, k: int = _MAX_LINES) -> np.ndarray:
-    """Evenly spaced indices ``(<= k,)``, at most ``k`` of ``n`` (deterministic)."""
-    if n <= k:
-        return np.arange(n)
-    return np.unique(np.linspace(0, n - 1, k).astype(np.int64))
 
 
 def _lines(
@@ -78,7 +56,7 @@ def plot_path_fan(
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x, forward [m]")
         ax.set_ylabel("y, left [m]")
-        ax.set_title(f"{title}: {min(len(x), _MAX_LINES)} of {len(x)} shown")
+        ax.set_title(f"{title}: {len(subsample(len(x)))} of {len(x)} shown")
         ax.grid(alpha=0.3)
     fig.colorbar(lc, ax=axes, label="initial speed [m/s]", shrink=0.8)
     save_figure(fig, final)
@@ -106,7 +84,7 @@ def plot_speed_fan(
         ax.set_xlabel("t [s]")
         ax.set_ylabel("v [m/s]")
         ax.set_ylim(-0.5, v_max + 0.5)
-        ax.set_title(f"{title}: {min(len(v), _MAX_LINES)} of {len(v)} shown")
+        ax.set_title(f"{title}: {len(subsample(len(v)))} of {len(v)} shown")
         ax.grid(alpha=0.3)
     save_figure(fig, final)
 
@@ -156,7 +134,7 @@ def plot_diversity(
     """Fig. 3-style diversity panels, one per v0: end heading [deg] against end lateral
     offset [m] of the reference set, the library and (when ``sets`` hold it) the decoder.
 
-    ``rows`` and ``sets`` are :func:`taec.diversity.diversity_rows`' output.
+    ``rows`` and ``sets`` are :func:`taec.skills.diversity.diversity_rows`' output.
     """
     fig, axes = plt.subplots(1, len(sets), figsize=(4.2 * len(sets), 4.2), sharey=True)
     axes = np.atleast_1d(axes)

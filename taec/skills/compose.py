@@ -13,9 +13,9 @@ Every converged path is paired with every feasible speed profile. A pair is kept
 
 Profiles are dropped before pairing if their speed leaves [v_min, v_max] or their
 |acceleration| exceeds a_max anywhere in the horizon (exact extrema, see
-:mod:`taec.speed_profile`). Profiles are the cubics of every (v0, a0, v_end) per settle
+:mod:`taec.skills.speed_profile`). Profiles are the cubics of every (v0, a0, v_end) per settle
 time, then, if ``speed_profile.ramp_accels_mps2`` is set, the constant-acceleration ramps
-of :func:`taec.speed_profile.ramp_grid`.
+of :func:`taec.skills.speed_profile.ramp_grid`.
 """
 
 from __future__ import annotations
@@ -28,8 +28,8 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from taec import lattice, speed_profile
 from taec.params import Params
+from taec.skills import lattice, speed_profile
 
 __all__ = ["RawTrajectories", "generate_raw", "raw_to_frame", "raw_from_frame"]
 
@@ -128,7 +128,7 @@ def generate_raw(params: Params, progress: bool = True) -> RawTrajectories:
     vmin, vmax, amax = (np.concatenate([b[i] for b in bounds]) for i in range(3))
     v0 = np.tile(v0, len(settles))
     if sp.ramp_accels_mps2:
-        # Ramps (a documented deviation, see taec.speed_profile) after the cubics, so a
+        # Ramps (a documented deviation, see taec.skills.speed_profile) after the cubics, so a
         # library without them keeps its profile ids.
         q_r, settle_r = speed_profile.ramp_grid(
             sp.v0_mps.values(),

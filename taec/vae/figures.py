@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from taec.plots import plt, save_figure
-from taec.vae import SkillVAE
+from taec.figures import plt, save_figure
+from taec.vae.model import SkillVAE
 
 __all__ = ["plot_reconstructions", "plot_latent_map"]
 

@@ -15,9 +15,9 @@ import torch
 from tqdm import tqdm
 
 from taec.io import atomic_path
-from taec.library import Skills
 from taec.params import VaeParams
-from taec.vae import SkillVAE, VaeConfig, reconstruction_errors, vae_loss
+from taec.skills.library import Skills
+from taec.vae.model import SkillVAE, VaeConfig, reconstruction_errors, vae_loss
 
 __all__ = ["TrainResult", "skills_tensor", "split_indices", "pick_device", "train_vae"]
 
@@ -84,7 +84,7 @@ def train_vae(
 
     Returns:
         :class:`TrainResult` with validation metrics (see
-        :func:`taec.vae.reconstruction_errors`) plus ``train_seconds`` and ``epochs``.
+        :func:`taec.vae.model.reconstruction_errors`) plus ``train_seconds`` and ``epochs``.
     """
     _seed_everything(seed)
     device = pick_device(vp.device)

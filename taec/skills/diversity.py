@@ -7,7 +7,7 @@ time and constant acceleration that keeps the library's own limits (speed range,
 *covers* a reference end state when one candidate lies within a tolerance of it in
 position, heading and speed (:func:`coverage`).
 
-Lateral acceleration follows :mod:`taec.compose`: v^2 |kappa| with kappa the curvature of
+Lateral acceleration follows :mod:`taec.skills.compose`: v^2 |kappa| with kappa the curvature of
 the path of the centre of gravity, d(course)/ds, course = heading + beta. For the bicycle,
 beta = atan(l_r / L * tan(delta)) and d(heading)/ds = sin(beta) / l_r, so
 
@@ -30,12 +30,12 @@ import numpy as np
 from tqdm import tqdm
 
 from taec.kinematics import Bicycle, rollout_np
-from taec.library import Skills
 from taec.params import DiversityParams, VehicleParams
+from taec.skills.library import Skills
 
 if TYPE_CHECKING:  # torch (via the VAE) is imported where the decoder is sampled: the
     # library stage uses only the numpy parts, and importing torch costs it 2-4 s
-    from taec.vae import SkillVAE
+    from taec.vae.model import SkillVAE
 
 __all__ = [
     "ReferenceSet",
@@ -59,7 +59,7 @@ Curvature = Literal["course", "yaw"]
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
-    """Wrap angles to (-pi, pi] (as :mod:`taec.library` does)."""
+    """Wrap angles to (-pi, pi] (as :mod:`taec.skills.library` does)."""
     return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
 
 
@@ -86,7 +86,7 @@ def lateral_accel(
         steer: front-wheel steering delta [rad].
         steer_rate: d delta / dt [rad/s].
         vehicle: l_r and L.
-        curvature: ``"course"`` (default, as :mod:`taec.compose` checks the library):
+        curvature: ``"course"`` (default, as :mod:`taec.skills.compose` checks the library):
             kappa = d(heading + beta)/ds, so a_lat = v^2 sin(beta)/l_r + v d beta/dt;
             ``"yaw"``: kappa = sin(beta)/l_r only (the steady-state curvature).
 
@@ -156,7 +156,7 @@ def reference_set(
     by construction; |a| <= a_max likewise. Kept are those whose speed stays in
     [v_min, v_max] (dropped, not clipped; the bicycle's speed clip never fires) and whose
     |lateral acceleration| (:func:`lateral_accel`) is <= ``lat_accel_max_mps2`` at
-    every t = k dt, k = 0..T, as :mod:`taec.compose` checks the library at its states.
+    every t = k dt, k = 0..T, as :mod:`taec.skills.compose` checks the library at its states.
 
     Args:
         vehicle: limits and geometry.
