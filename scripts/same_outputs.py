@@ -1,7 +1,7 @@
 """Do two commits give the same pipeline outputs? The smoke profile, run at both.
 
 Issue 16's refactors must preserve behaviour: the same params give the same outputs. This
-runs ``dvc repro`` on the test suite's smoke profile (``tests.conftest.TINY``) in two
+runs ``dvc repro`` on the test suite's smoke profile (``tests.helpers.TINY``) in two
 scratch copies, one of the working tree and one of ``BASE`` (a git ref), and compares every
 metrics file, curve and table they write under ``data/``, with wall-clock fields removed.
 
@@ -28,7 +28,7 @@ from typing import Any
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from tests.conftest import TINY, write_params  # noqa: E402
+from tests.helpers import TINY, write_params  # noqa: E402
 
 COPY = (
     "dvc.yaml",

@@ -15,8 +15,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from taec.envs.preview import TARGET_SPEED_MPS, scripted_driver_stats, scripted_episode
+from taec.envs.preview import scripted_driver_stats, scripted_episode
 from taec.envs.scenarios import ScenarioEnv, make_scenario
+from taec.envs.tasks import task
 from taec.io import staged_dir, write_json
 from taec.layout import DataLayout, stage_parser
 from taec.params import Params, load_params_or_exit, params_hash
@@ -34,7 +35,7 @@ def record_previews(env: ScenarioEnv, params: Params, directory: Path) -> None:
     recs = RunRecordings(directory, params.recording, meta)
     recorded = recs.wrap_preview(env)
     for seed in range(params.scenarios.preview_episodes):
-        scripted_episode(recorded, env, seed, TARGET_SPEED_MPS[env.name])
+        scripted_episode(recorded, env, seed, task(env.name).follower_cruise_mps)
     recs.writer.flush_index()
 
 

@@ -399,7 +399,7 @@ class ScenarioParams(_FloatsAccepted):
 
     traffic_density: float = Field(0.3, ge=0.0, le=1.0)
     """Traffic level; 0.3 gives each scenario highway-env's own default traffic and the
-    other values scale it linearly (see taec.envs.scenarios for the mapping)."""
+    other values scale it linearly (see taec.envs.tasks for the mapping)."""
     goal_tolerance_m: float = Field(1.0, ge=0.0)
     """Success when progress >= route length - tolerance [m]."""
     highway: HighwayParams = Field(default_factory=HighwayParams)

@@ -1,139 +1,21 @@
-"""Shared fixtures: the tiny ("smoke") parameter set and helpers to write params files.
+"""Shared fixtures. Tests import constants and helpers from ``tests/helpers.py``.
 
-``TINY`` is the smoke profile CI runs end to end (``tests/test_pipeline.py``): every
-stage of dvc.yaml, in minutes.
+In-process tests train tiny models on one torch thread: faster for them, and it does not
+oversubscribe a 2-core machine when a test also runs a stage in a subprocess.
 """
 
 from __future__ import annotations
 
-import copy
-import json
-import os
-import subprocess
-import sys
-from pathlib import Path
-from typing import Any
-
 import pytest
 import torch
-import yaml
 
 from taec.params import Params
+from tests.helpers import tiny_dict
 
-REPO = Path(__file__).resolve().parents[1]
-
-# In-process tests train tiny models: one intra-op thread is faster for them and does not
-# oversubscribe the 2-core machine when a test also runs a stage in a subprocess.
 torch.set_num_threads(1)
-
-TINY: dict[str, Any] = {
-    "seed": 0,
-    "vehicle": {"speed_max_mps": 15.0},
-    "lattice": {
-        "longitudinal_m": {"min": 8.0, "max": 40.0, "count": 5},
-        "lateral_m": {"min": -8.0, "max": 8.0, "count": 5},
-        "heading_deg": {"min": -60.0, "max": 60.0, "count": 5},
-    },
-    "speed_profile": {
-        "horizon_s": 2.0,
-        "v0_mps": {"min": 0.0, "max": 15.0, "count": 4},
-        "a0_mps2": {"min": -1.0, "max": 1.0, "count": 2},
-        "v_end_mps": {"min": 0.0, "max": 15.0, "count": 4},
-        "min_path_fraction": 0.5,
-    },
-    "library": {
-        "horizons": [1, 10, 20],
-        "bins": {"x_m": 0.5, "y_m": 0.2, "heading_deg": 2.0, "v_mps": 0.5, "arc_m": 0.5},
-    },
-    "diversity": {"v0_mps": [5.0, 10.0], "steer_grid": 9, "accel_grid": 5, "decoder_samples": 500},
-    "vae": {
-        "latent_dims": [2, 5],
-        "main_horizon": 10,
-        "main_latent_dim": 5,
-        "hidden": 16,
-        "embed": 16,
-        "epochs": 2,
-        "batch_size": 256,
-        "device": "cpu",
-    },
-    "scenarios": {"names": ["roundabout"], "preview_episodes": 1, "reference_episodes": 2},
-    "reward": {"success": 10.0},
-    "bev": {"size_px": 64, "m_per_px": 0.8},
-    "methods": {
-        "names": ["taec", "sac_constant"],
-        "latent_box": 2.0,
-        "encoder": "lean",
-        "features_dim": 32,
-        "sac": {"learning_starts": 10, "batch_size": 8, "buffer_size": 500},
-        "ppo": {"n_steps": 16, "batch_size": 8, "n_epochs": 2},
-        "overrides": {"taec": {}, "sac_constant": {}},
-    },
-    "train": {
-        "seeds": [0],
-        "iterations": 20,
-        "eval_every": 10,
-        "eval_episodes": 1,
-        "n_envs": 1,
-        "checkpoint_every": 10,
-        "executor": "sequential",
-    },
-    "recording": {"enabled": True, "train_every_episodes": 1, "bev_every_steps": 1},
-    "report": {
-        "iteration_budgets": [10, 20],
-        "wall_time_budgets_s": [60, 3600],
-        "env_step_budgets": [100, 1000],
-        "success_thresholds": [0.6, 0.9],
-        "final_window": 1,
-    },
-    "ablation": {
-        "scenario": "roundabout",
-        "horizons": [10],
-        "latent_dims": [2],
-        "seeds": [0],
-        "iterations": 20,
-    },
-}
-
-
-def tiny_dict() -> dict[str, Any]:
-    """A deep copy of the tiny params mapping, to edit freely."""
-    return copy.deepcopy(TINY)
 
 
 @pytest.fixture
 def tiny_params() -> Params:
     """The tiny profile as a validated object."""
     return Params.model_validate(tiny_dict())
-
-
-def write_params(path: Path, data: dict[str, Any]) -> Path:
-    """Write ``data`` as YAML to ``path``; return the path."""
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
-    return path
-
-
-def run_stage(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess[str]:
-    """Run ``python stages/<...>`` in a subprocess, capturing output."""
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    return subprocess.run(
-        [sys.executable, *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=600
-    )
-
-
-def json_from_module(module: str, *args: str, timeout: int = 900) -> dict[str, Any]:
-    """Run ``python -m module *args`` in a fresh process; return the JSON on its last line.
-
-    Scenario checks run this way: highway-env's intersection changes IDMVehicle class
-    attributes process-wide, so each scenario needs its own process.
-    """
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    r = subprocess.run(
-        [sys.executable, "-m", module, *args],
-        cwd=REPO,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
-    assert r.returncode == 0, r.stderr[-4000:]
-    return json.loads(r.stdout.strip().splitlines()[-1])

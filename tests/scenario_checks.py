@@ -13,11 +13,11 @@ from typing import Any
 
 import numpy as np
 
-from taec.envs.preview import TARGET_SPEED_MPS as TARGET_SPEED
 from taec.envs.scenarios import ScenarioEnv, make_scenario
 from taec.envs.scripted import brake_action, hard_steer_action, pure_pursuit_action
+from taec.envs.tasks import task
 from taec.params import Params
-from tests.conftest import REPO
+from tests.helpers import REPO
 
 
 def _params(density: float, duration_s: float | None = None, name: str = "") -> Params:
@@ -78,7 +78,10 @@ def run(name: str) -> dict[str, Any]:
     """All checks for ``name``; returns a JSON-able dict."""
     out: dict[str, Any] = {}
     env = make_scenario(name, _params(0.05))
-    pp = [_episode(env, s, lambda e: pure_pursuit_action(e, TARGET_SPEED[name])) for s in range(5)]
+    pp = [
+        _episode(env, s, lambda e: pure_pursuit_action(e, task(name).follower_cruise_mps))
+        for s in range(5)
+    ]
     out["pursuit"] = [e["termination"] for e in pp]
     out["pursuit_completion"] = [e["completion"] for e in pp]
     out["sums_ok"] = all(e["sums_ok"] for e in pp)
@@ -88,8 +91,8 @@ def run(name: str) -> dict[str, Any]:
         and e["trunc"] == (e["termination"] == "timeout")
         for e in pp
     )
-    a = _episode(env, 3, lambda e: pure_pursuit_action(e, TARGET_SPEED[name]))
-    b = _episode(env, 3, lambda e: pure_pursuit_action(e, TARGET_SPEED[name]))
+    a = _episode(env, 3, lambda e: pure_pursuit_action(e, task(name).follower_cruise_mps))
+    b = _episode(env, 3, lambda e: pure_pursuit_action(e, task(name).follower_cruise_mps))
     out["same_seed_same_episode"] = a["trace"] == b["trace"]
     env.close()
 

@@ -10,7 +10,7 @@ from taec.methods.agents import METHODS, make_agent, method_env
 from taec.methods.skill_env import ActionRepeatWrapper, LatentSkillWrapper
 from taec.params import Params, load_params
 from taec.vae.model import SkillVAE, VaeConfig
-from tests.conftest import REPO
+from tests.helpers import REPO
 
 
 def _params() -> Params:

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from taec.params import Params
-from tests.conftest import REPO
+from tests.helpers import REPO
 
 
 def _campaign():  # type: ignore[no-untyped-def]

@@ -7,7 +7,7 @@ import pytest
 
 from taec.params import Params
 from taec.skills.compose import generate_raw, raw_from_frame, raw_to_frame
-from tests.conftest import tiny_dict
+from tests.helpers import tiny_dict
 
 
 @pytest.fixture(scope="module")

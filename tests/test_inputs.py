@@ -19,7 +19,7 @@ from taec.io import write_parquet
 from taec.layout import DataLayout
 from taec.params import load_params
 from taec.vae.model import SkillVAE, VaeConfig
-from tests.conftest import REPO, run_stage, tiny_dict, write_params
+from tests.helpers import REPO, run_stage, tiny_dict, write_params
 
 
 def _digest(root: Path) -> dict[str, str]:

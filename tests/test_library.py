@@ -18,7 +18,7 @@ from taec.skills.library import (
     terminal_features,
     windows_per_trajectory,
 )
-from tests.conftest import tiny_dict
+from tests.helpers import tiny_dict
 
 
 @pytest.fixture(scope="module")

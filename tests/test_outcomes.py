@@ -15,7 +15,7 @@ from taec.envs.outcomes import (
     outcome_table,
 )
 from taec.params import Params, RewardParams, load_params
-from tests.conftest import REPO
+from tests.helpers import REPO
 
 ROUTES = {"highway": 250.0, "roundabout": 90.0, "intersection": 80.0}
 # The outcome module's defaults (7 m/s, 2 m/s^2) leave no room for a 6 s wait in these

@@ -9,7 +9,7 @@ import pytest
 
 from taec.layout import DataLayout
 from taec.params import ParamsError, load_params
-from tests.conftest import REPO, run_stage, tiny_dict, write_params
+from tests.helpers import REPO, run_stage, tiny_dict, write_params
 
 
 def _error(tmp_path: Path, data: dict) -> str:

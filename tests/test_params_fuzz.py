@@ -28,7 +28,7 @@ import yaml
 from pydantic import BaseModel
 
 from taec.params import Params, ParamsError, load_params
-from tests.conftest import REPO
+from tests.helpers import REPO
 
 BASE: dict[str, Any] = yaml.safe_load((REPO / "params.yaml").read_text())
 DEEP = os.environ.get("TAEC_PARAMS_FUZZ") == "deep"

@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 from taec.recording import cli
-from tests.conftest import REPO, TINY, write_params
+from tests.helpers import REPO, TINY, write_params
 
 pytestmark = pytest.mark.slow
 

@@ -21,7 +21,7 @@ from taec.recording.session import RunRecordings
 from taec.recording.verify import RecordingError, read_mcap, read_rrd, rrd_verify_cli
 from taec.recording.writer import RecordingWriter
 from taec.vae.model import SkillVAE, VaeConfig
-from tests.conftest import tiny_dict
+from tests.helpers import tiny_dict
 
 META = {"scenario": "highway", "method": "taec", "seed": 3, "params_hash": "abc123"}
 

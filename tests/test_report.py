@@ -23,7 +23,7 @@ from taec.report.tables import (
     value_at_budget,
     wilson_interval,
 )
-from tests.conftest import REPO, run_stage, tiny_dict, write_params
+from tests.helpers import REPO, run_stage, tiny_dict, write_params
 
 ITS = [0, 10, 20, 30]
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.conftest import json_from_module
+from tests.helpers import json_from_module
 
 
 @pytest.fixture(scope="module", params=["highway", "roundabout", "intersection"])

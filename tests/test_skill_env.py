@@ -12,7 +12,7 @@ from taec.envs.scenarios import make_scenario
 from taec.methods.skill_env import ActionRepeatWrapper, LatentSkillWrapper
 from taec.params import Params, load_params
 from taec.vae.model import SkillVAE, VaeConfig
-from tests.conftest import REPO
+from tests.helpers import REPO
 
 
 def _params(duration_s: float = 30.0) -> Params:

@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 
 from taec.envs.route import MAX_JUMP_M
-from tests.conftest import json_from_module
+from tests.helpers import json_from_module
 
 
 def _checks(name: str, what: str) -> dict[str, Any]:

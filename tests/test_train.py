@@ -24,7 +24,7 @@ from taec.methods.run import RunSpec, train_run
 from taec.params import Params
 from taec.recording import cli
 from taec.vae.model import SkillVAE, VaeConfig
-from tests.conftest import REPO, run_stage, tiny_dict, write_params
+from tests.helpers import REPO, run_stage, tiny_dict, write_params
 
 pytestmark = pytest.mark.slow
 

@@ -22,7 +22,7 @@ from taec.skills.compose import generate_raw
 from taec.skills.library import build_library, skills_to_frame
 from taec.vae.model import SkillVAE, VaeConfig, reconstruction_errors, vae_loss
 from taec.vae.train import skills_tensor, train_vae
-from tests.conftest import REPO, tiny_dict, write_params
+from tests.helpers import REPO, tiny_dict, write_params
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ import numpy as np
 from taec.envs.scenarios import SCENARIO_IDS, make_scenario, stock_env
 from taec.envs.scripted import brake_action, careful_driver
 from taec.params import Params, load_params
-from tests.conftest import REPO
+from tests.helpers import REPO
 
 ZERO = np.zeros(2, dtype=np.float32)
 

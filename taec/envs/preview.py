@@ -13,6 +13,7 @@ from tqdm import tqdm
 
 from taec.envs.scenarios import ScenarioEnv, inner_config
 from taec.envs.scripted import careful_driver, pure_pursuit_action
+from taec.envs.tasks import task
 from taec.figures import plt, save_figure
 
 __all__ = [
@@ -21,13 +22,9 @@ __all__ = [
     "drive_episode",
     "scripted_driver_stats",
     "driver_outcomes",
-    "TARGET_SPEED_MPS",
 ]
 
 CHANNELS = ("road (100) + route (255)", "ego history", "vehicles t", "vehicles t-1", "vehicles t-2")
-
-TARGET_SPEED_MPS = {"highway": 11.0, "roundabout": 7.0, "intersection": 7.0}
-"""Cruise speed of the scripted driver per scenario [m/s]."""
 
 
 def plot_bev_channels(bev: np.ndarray, title: str, final: str | Path) -> None:
@@ -124,7 +121,7 @@ def scripted_driver_stats(
     (``reference_drivers``: the careful driver, the reachable ceiling, and the simple
     follower).
     """
-    speed = TARGET_SPEED_MPS[env.name]
+    speed = task(env.name).follower_cruise_mps
     results = []
     n_steps, t0 = 0, time.perf_counter()
 

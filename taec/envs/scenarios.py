@@ -17,18 +17,9 @@ so also fixes the roundabout's crash with continuous actions (its ``_rewards`` t
 ``action in [0, 2]`` on an array). Routes, success, rewards and the bird's-eye view are
 ours.
 
-Traffic density mapping (d = ``scenarios.density(name)``: the scenario's own
-``traffic_density``, else ``scenarios.traffic_density``; 0.3 reproduces each scenario's
-stock traffic):
-
-* highway: ``vehicles_density = d / 0.3`` (highway-env's spacing factor) with its
-  default 50 vehicles; d = 0 spawns none;
-* roundabout: keeps the first ``round(5 * min(d / 0.3, 1))`` of the 5 stock vehicles
-  (more than stock is not supported: there are no more spawn slots);
-* intersection: ``initial_vehicle_count = round(10 * d / 0.3)`` and
-  ``spawn_probability = min(1, 0.6 * d / 0.3)``, tried once per second of simulated
-  time as stock highway-env does at its 1 Hz policy step (we step at 10 Hz). Measured
-  (``tests/test_traffic.py``): the same new cars per second as stock intersection-v2.
+What differs between the scenarios (ids, traffic mapping, route, corridor, reward frame,
+road raster) is one class each in :mod:`taec.envs.tasks`; this module holds what they
+share.
 
 Traffic behaviour on the roundabout and the intersection follows our rules
 (:mod:`taec.envs.traffic`: leader on the planned path, no reversing, right of way that
@@ -55,13 +46,9 @@ from highway_env.envs.roundabout_env import RoundaboutEnv
 from taec.envs.bev import BevRenderer, BevSpec, RoadRaster, vehicles_array
 from taec.envs.fast_road import use_fast_road
 from taec.envs.reward import StepSignals, reward_terms
-from taec.envs.route import Route, RouteTracker, build_route
-from taec.envs.traffic import (
-    RULE_VEHICLE_PATH,
-    install_traffic_rules,
-    intersection_priority,
-    roundabout_priority,
-)
+from taec.envs.route import Route, RouteTracker
+from taec.envs.tasks import STOCK_DENSITY, TASKS, task
+from taec.envs.traffic import RULE_VEHICLE_PATH, install_traffic_rules
 from taec.params import Params
 
 __all__ = [
@@ -74,11 +61,7 @@ __all__ = [
     "stock_env",
 ]
 
-SCENARIO_IDS = {
-    "highway": "highway-v0",
-    "roundabout": "roundabout-v1",
-    "intersection": "intersection-v2",
-}
+SCENARIO_IDS = {name: t.env_id for name, t in TASKS.items()}
 """Our scenario names and the highway-env ids they are built on."""
 
 # The one deliberate process-wide state: which scenario this process runs (see above).
@@ -169,7 +152,8 @@ def inner_env_class(env_id: str) -> type[AbstractEnv]:
 
         def _make_road(self) -> None:
             super()._make_road()
-            priority = _PRIORITY.get(self.config.get("taec_rules", ""))
+            rules = self.config.get("taec_rules")
+            priority = task(rules).priority if rules else None
             if priority is not None:
                 install_traffic_rules(self.road, priority)
 
@@ -197,15 +181,11 @@ def inner_env_class(env_id: str) -> type[AbstractEnv]:
     return Inner
 
 
-_PRIORITY = {"roundabout": roundabout_priority, "intersection": intersection_priority}
-"""Lane priorities of our right-of-way rules, per scenario (taec.envs.traffic)."""
-
-
 def inner_config(name: str, params: Params) -> dict[str, Any]:
-    """highway-env config for scenario ``name`` (traffic mapping in the module docstring)."""
-    veh, sc = params.vehicle, params.scenarios
-    d = sc.density(name) / 0.3
-    rules = name in _PRIORITY and not sc.stock_traffic
+    """highway-env config for scenario ``name`` (traffic mapping: :mod:`taec.envs.tasks`)."""
+    veh, sc, t = params.vehicle, params.scenarios, task(name)
+    d = sc.density(name) / STOCK_DENSITY
+    rules = t.priority is not None and not sc.stock_traffic
     cfg: dict[str, Any] = {
         "action": {
             "type": "ContinuousAction",
@@ -227,22 +207,7 @@ def inner_config(name: str, params: Params) -> dict[str, Any]:
         cfg["other_vehicles_type"] = RULE_VEHICLE_PATH
     if rules:
         cfg["taec_rules"] = name
-    if name == "highway":
-        hw = sc.highway
-        cfg.update(
-            lanes_count=hw.lanes,
-            vehicles_count=50 if d > 0 else 0,
-            vehicles_density=max(d, 1e-6),
-            taec_speed_limit=hw.speed_limit_mps,
-        )
-    elif name == "intersection":
-        cfg.update(
-            initial_vehicle_count=round(10 * d),
-            spawn_probability=min(1.0, 0.6 * d),
-            destination=sc.intersection.exit,
-        )
-        if not sc.stock_traffic:
-            cfg["taec_spawn_every_steps"] = round(1.0 / veh.dt_s)
+    cfg.update(t.traffic_config(d, params))
     return cfg
 
 
@@ -303,6 +268,7 @@ class ScenarioEnv(gym.Env):
 
     def __init__(self, name: str, params: Params, fast_road: bool = True) -> None:
         self.name = name
+        self.task = task(name)
         self.params = params
         self.inner = inner_env_class(SCENARIO_IDS[name])(config=inner_config(name, params))
         if fast_road:
@@ -341,31 +307,12 @@ class ScenarioEnv(gym.Env):
         ego = self.ego
         start = ego.lane_index
         s0 = float(net.get_lane(start).local_coordinates(ego.position)[0])
-        sc = self.params.scenarios
-        if self.name == "highway":
-            return build_route(net, start, s0, [], s0 + sc.highway.route_length_m)
-        cfg = getattr(sc, self.name)
-        path = net.shortest_path(start[1], cfg.exit)
-        if not path or path[-1] != cfg.exit:
-            raise ValueError(f"{self.name}: no route from {start} to exit {cfg.exit!r}")
-        last = net.get_lane((path[-2], path[-1], 0)) if len(path) > 1 else net.get_lane(start)
-        end = min(cfg.exit_distance_m, last.length)
-        if len(path) == 1:
-            end = s0 + end
-        return build_route(net, start, s0, path[1:], end)
+        return self.task.route(net, start, s0, self.params)
 
     def _road_raster(self, route: Route) -> Any:
         cell = self.bev_spec.m_per_px / 2.0
-        if self.name == "highway":
-            # The lanes are 10 km long: rasterise only what an episode can see.
-            margin = self.bev_spec.view_m
-            xs = route.points[:, 0]
-            lanes = self.inner.road.network.graph
-            ys = [
-                lane.position(0, 0)[1] for tos in lanes.values() for g in tos.values() for lane in g
-            ]
-            half = 2.5 + margin
-            bounds = (xs.min() - margin, min(ys) - half, xs.max() + margin, max(ys) + half)
+        bounds = self.task.raster_bounds(self.inner.road, route, self.bev_spec.view_m)
+        if bounds is not None:
             return RoadRaster.from_network(self.inner.road.network, route.lanes, cell, bounds)
         key = route.lanes
         if key not in self._raster_cache:  # fixed geometry: rasterise once per route
@@ -382,11 +329,7 @@ class ScenarioEnv(gym.Env):
         ego.speed = float(np.clip(cfg.ego_speed_mps, veh.speed_min_mps, veh.speed_max_mps))
         if getattr(cfg, "approach_m", None) is not None:
             self._move_ego_before_junction(cfg.approach_m)
-        if self.name == "roundabout":
-            keep = round(5 * min(sc.density(self.name) / 0.3, 1.0))
-            others = [v for v in self.inner.road.vehicles if v is not ego]
-            for v in others[keep:]:
-                self.inner.road.vehicles.remove(v)
+        self.task.after_reset(self.inner.road, ego, sc.density(self.name) / STOCK_DENSITY)
 
     def _move_ego_before_junction(self, approach_m: float) -> None:
         """Put the ego ``approach_m`` before the end of its lane, and drop the NPCs
@@ -460,8 +403,7 @@ class ScenarioEnv(gym.Env):
     # -------------------------------------------------------------- helpers
     @property
     def _corridor_m(self) -> float:
-        # The highway's route is the whole road: lane changes stay on it.
-        return math.inf if self.name == "highway" else self.params.scenarios.route_corridor_m
+        return self.task.corridor_m(self.params)
 
     def _offsets(self) -> tuple[float, float, float]:
         """(lateral offset [m], lane width [m], heading error [rad]) for the reward.
@@ -474,7 +416,7 @@ class ScenarioEnv(gym.Env):
         lane = ego.lane
         s_lane, lat = lane.local_coordinates(ego.position)
         width = float(lane.width_at(s_lane))
-        if self.name == "highway":
+        if self.task.whole_road:
             return float(lat), width, _wrap_angle(float(ego.heading - lane.heading_at(s_lane)))
         return (
             self.tracker.lateral_m,

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from taec.envs.scenarios import ScenarioEnv
+from taec.envs.tasks import task
 from taec.envs.traffic import TrafficRules
 
 __all__ = [
@@ -147,8 +148,4 @@ class CarefulDriver:
 
 def careful_driver(name: str) -> Any:
     """The :class:`CarefulDriver` tuned for scenario ``name``."""
-    return CarefulDriver(CAREFUL_CRUISE_MPS[name])
-
-
-CAREFUL_CRUISE_MPS = {"highway": 12.0, "roundabout": 8.0, "intersection": 8.0}
-"""The careful driver's desired speed per scenario [m/s]."""
+    return CarefulDriver(task(name).careful_cruise_mps)
