@@ -18,7 +18,6 @@ import argparse
 import fnmatch
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -28,17 +27,8 @@ from typing import Any
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from tests.helpers import TINY, write_params  # noqa: E402
+from tests.helpers import smoke_tree  # noqa: E402
 
-COPY = (
-    "dvc.yaml",
-    "pyproject.toml",
-    "taec",
-    "stages",
-    ".dvc/config",
-    ".dvc/.gitignore",
-    ".dvc/plots",
-)
 CLOCK_KEYS = ("wall_time_s", "train_seconds", "iterations_per_s", "env_steps_per_s", "seconds")
 """Fields that measure the clock, not the computation; dropped before comparing."""
 COMPARED = ("*.json", "*.csv", "*.md")
@@ -70,19 +60,6 @@ def _content(path: Path, rename: dict[str, str]) -> Any:
         df = pd.read_csv(path)
         return df.drop(columns=[c for c in df.columns if any(k in c for k in CLOCK_KEYS)]).to_csv()
     return path.read_text()
-
-
-def _tree(src: Path, dst: Path) -> Path:
-    for name in COPY:
-        s, d = src / name, dst / name
-        d.parent.mkdir(parents=True, exist_ok=True)
-        if s.is_dir():
-            shutil.copytree(s, d, ignore=shutil.ignore_patterns("__pycache__"))
-        else:
-            shutil.copy2(s, d)
-    write_params(dst / "params.yaml", TINY)
-    subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
-    return dst
 
 
 def _repro(root: Path) -> None:
@@ -135,8 +112,8 @@ def main() -> int:
         )
         try:
             trees = {
-                "work": _tree(REPO, Path(tmp) / "work"),
-                a.base: _tree(base_src, Path(tmp) / "base"),
+                "work": smoke_tree(REPO, Path(tmp) / "work"),
+                a.base: smoke_tree(base_src, Path(tmp) / "base"),
             }
         finally:
             subprocess.run(

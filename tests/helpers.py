@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -125,3 +126,31 @@ def json_from_module(module: str, *args: str, timeout: int = 900) -> dict[str, A
     )
     assert r.returncode == 0, r.stderr[-4000:]
     return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+PIPELINE_FILES = (
+    "dvc.yaml",
+    "pyproject.toml",
+    "taec",
+    "stages",
+    ".dvc/config",
+    ".dvc/.gitignore",
+    ".dvc/plots",
+)
+"""What a scratch copy of the pipeline needs (relative to a checkout)."""
+
+
+def smoke_tree(src: Path, dst: Path) -> Path:
+    """A scratch pipeline at ``dst``: :data:`PIPELINE_FILES` copied from the checkout
+    ``src``, the smoke profile as its params.yaml, and a fresh git repository (DVC's
+    root). Returns ``dst``; ``dvc repro`` there runs every stage on :data:`TINY`."""
+    for name in PIPELINE_FILES:
+        s, d = src / name, dst / name
+        d.parent.mkdir(parents=True, exist_ok=True)
+        if s.is_dir():
+            shutil.copytree(s, d, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            shutil.copy2(s, d)
+    write_params(dst / "params.yaml", TINY)
+    subprocess.run(["git", "init", "-q"], cwd=dst, check=True)
+    return dst

@@ -5,7 +5,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -14,19 +13,9 @@ import pandas as pd
 import pytest
 
 from taec.recording import cli
-from tests.helpers import REPO, TINY, write_params
+from tests.helpers import REPO, TINY, smoke_tree, write_params
 
 pytestmark = pytest.mark.slow
-
-_COPY = (
-    "dvc.yaml",
-    "pyproject.toml",
-    "taec",
-    "stages",
-    ".dvc/config",
-    ".dvc/.gitignore",
-    ".dvc/plots",
-)
 
 
 def _sha(path: Path) -> str:
@@ -43,17 +32,7 @@ def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
 
 @pytest.fixture(scope="module")
 def repo(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    root = tmp_path_factory.mktemp("repo")
-    for name in _COPY:
-        src = REPO / name
-        dst = root / name
-        dst.parent.mkdir(parents=True, exist_ok=True)
-        if src.is_dir():
-            shutil.copytree(src, dst, ignore=shutil.ignore_patterns("__pycache__"))
-        else:
-            shutil.copy2(src, dst)
-    write_params(root / "params.yaml", TINY)
-    _run(["git", "init", "-q"], root)
+    root = smoke_tree(REPO, tmp_path_factory.mktemp("repo"))
     _run([sys.executable, "-m", "dvc", "repro", "--quiet"], root)
     return root
 

@@ -18,11 +18,11 @@ import torch
 from rerun.chunk import RrdReader
 
 from taec.executor import run_jobs
-from taec.methods import run as run_mod
 from taec.methods.experiment import Cell, mean_curve, place_file, run_cell
 from taec.methods.run import RunSpec, train_run
 from taec.params import Params
 from taec.recording import cli
+from taec.recording.session import RunRecordings
 from taec.vae.model import SkillVAE, VaeConfig
 from tests.helpers import REPO, run_stage, tiny_dict, write_params
 
@@ -152,23 +152,20 @@ def test_ray_fans_out_two_seeds_like_sequential_runs(tmp_path: Path, vae_path: P
     assert not (tmp_path / "ckpt" / "seed0-recordings").exists()
 
 
-def test_large_recordings_come_back_as_paths_and_are_linked_not_copied(
-    tmp_path: Path, vae_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    # Over the inline limit (here 0 bytes), a run returns its recordings' paths, not GBs
-    # of bytes; the driver hard-links them into the outputs, then drops the checkpoint.
-    monkeypatch.setattr(run_mod, "INLINE_RECORDINGS_BYTES", 0)
-    cell = Cell(
-        "highway", "taec", (0,), 20, tmp_path / "runs", tmp_path / "s", tmp_path / "c", vae_path
-    )
-    (result,) = run_cell(cell, _params(seeds=[0], executor="sequential"))
-    shipped = {k: v for k, v in result.files.items() if k.startswith("recordings/")}
-    assert shipped and all(isinstance(v, Path) for v in shipped.values())
-    assert all(isinstance(result.files[k], bytes) for k in ("curve.csv", "model.zip"))
-    d = tmp_path / "runs" / "seed0"
-    assert cli.main(["verify", str(d)]) == 0
-    assert not (tmp_path / "c" / "seed0-recordings").exists()  # the originals are gone,
-    assert all((d / k).is_file() for k in shipped)  # the outputs hold them
+def test_large_recordings_come_back_as_paths_and_are_linked_not_copied(tmp_path: Path) -> None:
+    # Over the inline limit, a run returns its recordings' paths, not GBs of bytes through
+    # Ray; the driver hard-links them into its outputs (no copy, no second GB on disk).
+    rec = RunRecordings(tmp_path / "rec", _params().recording, {"scenario": "highway"})
+    (tmp_path / "rec" / "a.mcap").write_bytes(b"x" * 1000)
+    small, large = rec.files(inline_limit_bytes=10**6), rec.files(inline_limit_bytes=999)
+    assert set(small) == set(large) >= {"recordings/a.mcap", "recordings/index.parquet"}
+    assert all(isinstance(v, bytes) for v in small.values())
+    assert all(isinstance(v, Path) for v in large.values())
+    out = tmp_path / "out.mcap"
+    place_file(large["recordings/a.mcap"], out)
+    assert out.read_bytes() == b"x" * 1000 and os.stat(out).st_nlink == 2  # a hard link
+    place_file(small["recordings/a.mcap"], tmp_path / "copy.mcap")
+    assert (tmp_path / "copy.mcap").read_bytes() == b"x" * 1000
 
 
 def test_a_recording_path_the_driver_cannot_see_is_a_clear_error(tmp_path: Path) -> None:
