@@ -16,7 +16,13 @@ from pathlib import Path
 
 import pandas as pd
 
-__all__ = ["InputError", "read_parquet_input", "check_zip_input", "exit_on_input_error"]
+__all__ = [
+    "InputError",
+    "read_parquet_input",
+    "zip_damage",
+    "check_zip_input",
+    "exit_on_input_error",
+]
 
 
 class InputError(Exception):
@@ -40,20 +46,28 @@ def read_parquet_input(path: str | Path, rebuild: str) -> pd.DataFrame:
         raise InputError(f"{path}: unreadable ({first}); rebuild it: {rebuild}") from e
 
 
-def check_zip_input(path: str | Path, rebuild: str) -> None:
-    """Check the zip container of a model file (torch ``model.pt``, SB3 ``model.zip``):
-    every member's CRC. InputError naming ``rebuild`` when it is missing or damaged;
-    returns None. A model with damaged weights would otherwise load and run."""
-    path = Path(path)
-    if not path.is_file():
-        raise _missing(path, rebuild)
+def zip_damage(path: Path) -> str | None:
+    """What is wrong with the zip container at ``path`` (torch ``model.pt``, SB3
+    ``model.zip``), every member's CRC checked, e.g. ``"CRC mismatch in data/0"``; None
+    when it is sound. ``path`` must exist."""
     try:
         with zipfile.ZipFile(path) as zf:
             bad = zf.testzip()
     except Exception as e:  # BadZipFile, zlib.error, OSError, EOFError, ...
-        raise InputError(f"{path}: damaged ({e}); rebuild it: {rebuild}") from e
-    if bad is not None:
-        raise InputError(f"{path}: damaged (CRC mismatch in {bad}); rebuild it: {rebuild}")
+        return str(e) or type(e).__name__
+    return None if bad is None else f"CRC mismatch in {bad}"
+
+
+def check_zip_input(path: str | Path, rebuild: str) -> None:
+    """Check the zip container of a model file (:func:`zip_damage`). InputError naming
+    ``rebuild`` when it is missing or damaged; returns None. A model with damaged weights
+    would otherwise load and run."""
+    path = Path(path)
+    if not path.is_file():
+        raise _missing(path, rebuild)
+    damage = zip_damage(path)
+    if damage is not None:
+        raise InputError(f"{path}: damaged ({damage}); rebuild it: {rebuild}")
 
 
 def exit_on_input_error(error: InputError) -> int:

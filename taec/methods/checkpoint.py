@@ -10,7 +10,10 @@ while writing leaves the previous checkpoint intact:
   wall time so far and the learning curve so far.
 
 A checkpoint whose fingerprint differs from the run asking for it (other params, other
-decoder) is never resumed.
+decoder) is never resumed. One whose files are damaged (a model zip failing its CRC, a
+truncated buffer array, an unreadable RNG file: a disk fault, since writes are atomic) is
+not resumed either: :func:`resumable_state` sets it aside as ``<dir>.damaged`` (nothing
+is deleted), says so on stderr, and the run starts over.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import json
 import pickle
 import random
 import shutil
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,12 +32,15 @@ import torch
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+from taec.inputs import zip_damage
 from taec.io import staged_dir
 
 __all__ = [
     "RunState",
     "save_checkpoint",
     "load_state",
+    "checkpoint_damage",
+    "resumable_state",
     "restore_buffer",
     "restore_rng",
     "remove_checkpoint",
@@ -99,6 +106,52 @@ def load_state(directory: Path, fingerprint: str) -> RunState | None:
     except (ValueError, TypeError):
         return None
     return state if state.fingerprint == fingerprint else None
+
+
+def checkpoint_damage(directory: Path) -> str | None:
+    """What makes the checkpoint in ``directory`` unusable, naming the file, or None.
+
+    Checks ``model.zip``'s CRCs, that every ``buffer/*.npy`` holds as many bytes as its
+    header says (memory-mapped, not read) and that ``rng.pkl`` unpickles.
+    """
+    model = directory / "model.zip"
+    if not model.is_file():
+        return f"{model}: missing"
+    damage = zip_damage(model)
+    if damage is not None:
+        return f"{model}: {damage}"
+    bdir = directory / "buffer"
+    for f in sorted(bdir.glob("*.npy")) if bdir.is_dir() else []:
+        try:
+            np.load(f, mmap_mode="r")
+        except (ValueError, OSError, EOFError) as e:
+            return f"{f}: {e}"
+    try:
+        pickle.loads((directory / "rng.pkl").read_bytes())
+    except Exception as e:  # noqa: BLE001  (any unpickling failure means the same)
+        return f"{directory / 'rng.pkl'}: {type(e).__name__}: {e}"
+    return None
+
+
+def resumable_state(directory: Path, fingerprint: str) -> RunState | None:
+    """:func:`load_state`, unless the checkpoint is damaged (:func:`checkpoint_damage`):
+    then it is moved to ``<directory>.damaged`` (replacing an older one), a warning goes
+    to stderr, and None is returned, so the run starts over."""
+    state = load_state(directory, fingerprint)
+    if state is None:
+        return None
+    damage = checkpoint_damage(directory)
+    if damage is None:
+        return state
+    aside = directory.with_name(directory.name + ".damaged")
+    remove_checkpoint(aside)
+    directory.rename(aside)
+    print(
+        f"warning: checkpoint damaged ({damage}); kept as {aside}, this run starts over",
+        file=sys.stderr,
+        flush=True,
+    )
+    return None
 
 
 def restore_buffer(directory: Path, model: BaseAlgorithm) -> int:

@@ -41,9 +41,9 @@ from taec.envs.scenarios import make_scenario
 from taec.methods.agents import Agent, make_agent, method_env
 from taec.methods.checkpoint import (
     RunState,
-    load_state,
     restore_buffer,
     restore_rng,
+    resumable_state,
     save_checkpoint,
 )
 from taec.methods.common import GradientStepCounter
@@ -284,7 +284,7 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
     ckpt = Path(spec.checkpoint_dir)
     fingerprint = run_fingerprint(spec, params)
     vae = SkillVAE.load(spec.vae_path) if spec.vae_path else None
-    state = load_state(ckpt, fingerprint)
+    state = resumable_state(ckpt, fingerprint)
     recordings = _recordings(spec, params, fingerprint, state)
     scenarios = [make_scenario(spec.scenario, params) for _ in range(params.train.n_envs)]
     eval_scenario = make_scenario(spec.scenario, params)

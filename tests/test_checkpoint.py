@@ -1,0 +1,77 @@
+"""Checkpoints: a damaged one is set aside and the run starts over, never resumed."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3 import SAC
+
+from taec.methods.checkpoint import (
+    RunState,
+    checkpoint_damage,
+    restore_buffer,
+    resumable_state,
+    save_checkpoint,
+)
+
+
+@pytest.fixture
+def checkpoint(tmp_path: Path) -> Path:
+    model = SAC("MlpPolicy", gym.make("Pendulum-v1"), buffer_size=200, learning_starts=10, seed=0)
+    model.learn(40)
+    d = tmp_path / "ckpt"
+    save_checkpoint(d, model, RunState("fp", iterations=30, env_steps=40))
+    return d
+
+
+def _flip(path: Path, at: int) -> None:
+    b = bytearray(path.read_bytes())
+    b[at] ^= 0xFF
+    path.write_bytes(bytes(b))
+
+
+def test_a_sound_checkpoint_resumes(checkpoint: Path) -> None:
+    assert checkpoint_damage(checkpoint) is None
+    state = resumable_state(checkpoint, "fp")
+    assert state is not None and state.iterations == 30
+    model = SAC("MlpPolicy", gym.make("Pendulum-v1"), buffer_size=200)
+    assert restore_buffer(checkpoint, model) == 40
+
+
+def _damage_model(d: Path) -> None:
+    # a byte inside the first member's data: the CRC no longer matches
+    _flip(d / "model.zip", 200)
+
+
+def _truncate_buffer(d: Path) -> None:
+    f = d / "buffer" / "rewards.npy"
+    f.write_bytes(f.read_bytes()[:-16])
+
+
+def _garble_rng(d: Path) -> None:
+    (d / "rng.pkl").write_bytes(b"not a pickle")
+
+
+@pytest.mark.parametrize(
+    "damage, named",
+    [(_damage_model, "model.zip"), (_truncate_buffer, "rewards.npy"), (_garble_rng, "rng.pkl")],
+)
+def test_a_damaged_checkpoint_is_set_aside_and_the_run_starts_over(
+    checkpoint: Path, damage, named: str, capsys: pytest.CaptureFixture[str]
+) -> None:  # type: ignore[no-untyped-def]
+    damage(checkpoint)
+    assert named in (checkpoint_damage(checkpoint) or "")
+    assert resumable_state(checkpoint, "fp") is None
+    aside = checkpoint.with_name("ckpt.damaged")
+    assert not checkpoint.exists() and (aside / "state.json").is_file()  # kept, not deleted
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "checkpoint damaged" in err and named in err
+
+
+def test_another_runs_checkpoint_is_not_touched(checkpoint: Path) -> None:
+    assert resumable_state(checkpoint, "other fingerprint") is None
+    assert checkpoint.is_dir()
+    assert np.load(checkpoint / "buffer" / "rewards.npy").shape[0] == 40
