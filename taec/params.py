@@ -939,13 +939,33 @@ def load_params(path: str | Path = "params.yaml") -> Params:
     if not isinstance(raw, dict):
         raise ParamsError(f"{source}: the top level must be a mapping of sections")
     try:
-        return Params.model_validate(raw)
+        params = Params.model_validate(raw)
     except ValidationError as e:
         errs = e.errors()
         line = _one_line(errs[0], source)
         if len(errs) > 1:
             line += f" (and {len(errs) - 1} more problem{'s' if len(errs) > 2 else ''})"
         raise ParamsError(line) from None
+    missing = _missing_keys(params.model_dump(mode="json"), raw)
+    if missing:
+        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+        raise ParamsError(
+            f"{source}: missing key '{missing[0]}'{more}; a params file spells out every"
+            " key, as params.yaml does (DVC tracks only the keys a file has, so a default"
+            " would be an untracked parameter)"
+        )
+    return params
+
+
+def _missing_keys(full: dict[str, Any], given: dict[str, Any], prefix: str = "") -> list[str]:
+    """Dotted keys of ``full`` (a validated params dump) that ``given`` (the file) lacks."""
+    out = []
+    for key, value in full.items():
+        if key not in given:
+            out.append(prefix + key)
+        elif isinstance(value, dict) and isinstance(given[key], dict):
+            out += _missing_keys(value, given[key], f"{prefix}{key}.")
+    return out
 
 
 def load_params_or_exit(path: str | Path = "params.yaml") -> Params:

@@ -19,9 +19,11 @@ from typing import Any
 
 import yaml
 
+from taec.params import Params
+
 REPO = Path(__file__).resolve().parents[1]
 
-TINY: dict[str, Any] = {
+_TINY_GIVEN: dict[str, Any] = {
     "seed": 0,
     "vehicle": {"speed_max_mps": 15.0},
     "lattice": {
@@ -88,6 +90,10 @@ TINY: dict[str, Any] = {
         "iterations": 20,
     },
 }
+
+TINY: dict[str, Any] = Params.model_validate(_TINY_GIVEN).model_dump(mode="json")
+"""The smoke profile, every key spelled out (a params file must list them all): the keys
+above, and the schema's defaults for the rest, as before that rule."""
 
 
 def tiny_dict() -> dict[str, Any]:

@@ -2,7 +2,8 @@
 
 Every leaf of params.yaml gets a value of the wrong type; every number a non-finite value
 (floats) and, where the schema bounds it, a value beyond the bound; every section an
-unknown key and a key written twice; every required key is removed; and the file as a
+unknown key and a key written twice; every key and every section is removed (a params
+file spells out every key); and the file as a
 whole is replaced by invalid YAML and by binary bytes. Each variant must raise
 ParamsError with one line that names the key (``load_params``, in process). A sample of
 them also goes through ``python -m taec.params``, which must exit 2 with one line on
@@ -111,11 +112,19 @@ def variants() -> list[tuple[str, str, str]]:
     for section, body in BASE.items():
         if isinstance(body, dict):
             add(f"unknown:{section}", _set(BASE, (section, "bogus_key"), 1), f"{section}.bogus_key")
-    for name, info in Params.model_fields.items():
-        if info.is_required():
-            data = copy.deepcopy(BASE)
-            del data[name]
-            add(f"missing:{name}", data, name)
+    for path, _ in _leaves(BASE):  # every key, required or not (issue 17, item 5)
+        if _field(path) is None:
+            continue  # inside a free mapping: its keys are the user's
+        data = copy.deepcopy(BASE)
+        node = data
+        for part in path[:-1]:
+            node = node[part]
+        del node[path[-1]]
+        add(f"missing:{'.'.join(path)}", data, ".".join(path))
+    for name in Params.model_fields:  # and every whole section
+        data = copy.deepcopy(BASE)
+        del data[name]
+        add(f"missing:{name}", data, name)
     text = (REPO / "params.yaml").read_text()
     for section in [s for s in BASE if isinstance(BASE[s], dict)]:
         # the section's first key written twice, right below itself
@@ -155,6 +164,7 @@ def test_the_fuzzer_covers_the_schema() -> None:
     kinds = {v[0].split(":")[0] for v in VARIANTS}
     assert kinds == {"type", "inf", "nan", "range", "unknown", "missing", "duplicate", "yaml"}
     assert sum(v[0].startswith("type:") for v in VARIANTS) >= 100  # every leaf of the file
+    assert sum(v[0].startswith("missing:") for v in VARIANTS) >= 100
 
 
 def _cli(path: Path) -> subprocess.CompletedProcess[str]:
