@@ -14,6 +14,7 @@ import pytest
 from taec.params import Params
 from taec.report import build_report, offline
 from taec.report.claims import check_claims
+from taec.report.figures import wall_time_unit
 from taec.report.markdown import protocol_line
 from taec.report.runs import CellRuns, CellSpec, expected_cells, load_cell, seed_mean_curve
 from taec.report.tables import (
@@ -350,3 +351,9 @@ def test_report_shows_the_careful_driver_as_the_ceiling(synthetic: Path, tmp_pat
             assert any(
                 p.startswith(f"ceiling {name}: no reference drivers") for p in summary["problems"]
             )
+
+
+def test_wall_time_axes_read_in_minutes_or_hours() -> None:
+    assert wall_time_unit(1200.0) == (60.0, "min")
+    assert wall_time_unit(3 * 3600.0) == (60.0, "min")
+    assert wall_time_unit(20 * 3600.0) == (3600.0, "h")

@@ -98,12 +98,15 @@ def summarise(results: list[RunResult]) -> dict[str, Any]:
 def _plot(curves: dict[int, pd.DataFrame], mean: pd.DataFrame, title: str, path: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), constrained_layout=True)
     for ax, col, label in zip(
-        axes, ("success_rate", "road_completion"), ("success rate", "road completion"), strict=True
+        axes,
+        ("success_rate", "road_completion"),
+        ("success rate [share of episodes]", "road completion [share of route]"),
+        strict=True,
     ):
         for seed, c in curves.items():
             ax.plot(c["iteration"], c[col], lw=0.8, alpha=0.5, label=f"seed {seed}")
         ax.plot(mean["iteration"], mean[col], lw=2.0, color="k", label="mean")
-        ax.set_xlabel("iterations (gradient steps)")
+        ax.set_xlabel("iterations [gradient steps]")
         ax.set_ylabel(label)
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)

@@ -17,18 +17,25 @@ from taec.figures import plt, save_figure  # taec.figures selects the Agg backen
 from taec.methods.registry import REGISTRY
 from taec.report.runs import CellRuns
 
-__all__ = ["plot_fig7", "plot_fig10", "METHOD_LABELS"]
+__all__ = ["plot_fig7", "plot_fig10", "METHOD_LABELS", "wall_time_unit"]
 
 METHOD_LABELS = {name: spec.label for name, spec in REGISTRY.items()}
 _COLOURS = {name: spec.colour for name, spec in REGISTRY.items()}
+_SUCCESS, _COMPLETION = "success rate [share of episodes]", "road completion [share of route]"
 _PANELS = (
-    ("iteration", "success_rate", "iterations (gradient steps)", "success rate"),
-    ("iteration", "road_completion", "iterations (gradient steps)", "road completion"),
-    ("wall_time_s", "success_rate", "wall time [s]", "success rate"),
-    ("wall_time_s", "road_completion", "wall time [s]", "road completion"),
-    ("env_steps", "success_rate", "environment steps (0.1 s each)", "success rate"),
-    ("env_steps", "road_completion", "environment steps (0.1 s each)", "road completion"),
+    ("iteration", "success_rate", "iterations [gradient steps]", _SUCCESS),
+    ("iteration", "road_completion", "iterations [gradient steps]", _COMPLETION),
+    ("wall_time_s", "success_rate", "wall time", _SUCCESS),
+    ("wall_time_s", "road_completion", "wall time", _COMPLETION),
+    ("env_steps", "success_rate", "environment steps [0.1 s each]", _SUCCESS),
+    ("env_steps", "road_completion", "environment steps [0.1 s each]", _COMPLETION),
 )
+
+
+def wall_time_unit(seconds: float) -> tuple[float, str]:
+    """``(seconds per unit, unit)`` for a wall-time axis that reaches ``seconds``: minutes
+    up to 3 h, hours beyond, so that ticks read as people count time."""
+    return (3600.0, "h") if seconds > 3 * 3600 else (60.0, "min")
 
 
 def _band(
@@ -62,6 +69,10 @@ def plot_fig7(
         protocol: one line under the title saying how the runs were trained.
     """
     ceil = {} if ceiling is None else {r["scenario"]: r for _, r in ceiling.iterrows()}
+    longest = max(
+        (float(c.mean["wall_time_s"].max()) for c in cells if not c.mean.empty), default=0
+    )
+    per_unit, unit = wall_time_unit(longest)
     fig, axes = plt.subplots(
         len(scenarios),
         len(_PANELS),
@@ -71,10 +82,13 @@ def plot_fig7(
     )
     for row, scenario in zip(axes, scenarios, strict=True):
         for ax, (x, y, xlabel, ylabel) in zip(row, _PANELS, strict=True):
+            scale = per_unit if x == "wall_time_s" else 1.0
+            if x == "wall_time_s":
+                xlabel = f"{xlabel} [{unit}]"
             for runs in cells:
                 if runs.spec.scenario == scenario:
                     m = runs.spec.method
-                    _band(ax, runs, x, y, METHOD_LABELS.get(m, m), _COLOURS.get(m, "k"))
+                    _band(ax, runs, x, y, METHOD_LABELS.get(m, m), _COLOURS.get(m, "k"), scale)
             if scenario in ceil:
                 level = ceil[scenario][
                     "careful_success" if y == "success_rate" else "careful_completion"
@@ -116,8 +130,8 @@ def plot_fig10(
             grid[i, j] = np.mean(runs.final_per_seed(window))
     for ax, t in zip(axes, horizons, strict=False):
         ax.set_title(f"T = {t}")
-        ax.set_xlabel("iterations (gradient steps)")
-        ax.set_ylabel("success rate")
+        ax.set_xlabel("iterations [gradient steps]")
+        ax.set_ylabel(_SUCCESS)
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
@@ -126,8 +140,8 @@ def plot_fig10(
     im = ax.imshow(grid, vmin=0.0, vmax=1.0, cmap="viridis", origin="lower")
     ax.set_xticks(range(len(latents)), [str(z) for z in latents])
     ax.set_yticks(range(len(horizons)), [str(t) for t in horizons])
-    ax.set_xlabel("latent size z")
-    ax.set_ylabel("skill horizon T")
+    ax.set_xlabel("latent size z [dimensions]")
+    ax.set_ylabel("skill horizon T [0.1-s steps]")
     ax.set_title("final success (seed mean)")
     for (i, j), v in np.ndenumerate(grid):
         ax.text(j, i, "n/a" if np.isnan(v) else f"{v:.0%}", ha="center", va="center", color="w")

@@ -36,6 +36,8 @@ def plot_reconstructions(
         ax.set_title(f"v0 {o[0, 3]:.1f} m/s, ADE {err.mean():.2f} m", fontsize=8)
         ax.set_aspect("equal", adjustable="datalim")
         ax.tick_params(labelsize=7)
+        ax.set_xlabel("x [m]", fontsize=7)
+        ax.set_ylabel("y [m]", fontsize=7)
         ax.grid(alpha=0.3)
     axes.ravel()[0].legend(fontsize=7)
     c = model.config
