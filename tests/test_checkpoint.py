@@ -16,6 +16,7 @@ from taec.methods.checkpoint import (
     resumable_state,
     save_checkpoint,
 )
+from taec.methods.episodes import EpisodeSeeds, episode_seed
 
 
 @pytest.fixture
@@ -75,3 +76,20 @@ def test_another_runs_checkpoint_is_not_touched(checkpoint: Path) -> None:
     assert resumable_state(checkpoint, "other fingerprint") is None
     assert checkpoint.is_dir()
     assert np.load(checkpoint / "buffer" / "rewards.npy").shape[0] == 40
+
+
+def test_training_episodes_are_seeded_by_their_index_alone() -> None:
+    class Probe(gym.Env):
+        observation_space = gym.spaces.Discrete(1)
+        action_space = gym.spaces.Discrete(1)
+
+        def reset(self, *, seed=None, options=None):  # type: ignore[no-untyped-def]
+            self.seen = seed
+            return 0, {}
+
+    a, b = EpisodeSeeds(Probe(), run_seed=3, env_index=0), EpisodeSeeds(Probe(), 3, 0)
+    seeds_a = [(a.reset(seed=123), a.env.seen)[1] for _ in range(4)]  # a caller's seed: ignored
+    b.next_episode = 2  # a resume into episode 2 replays it
+    b.reset()
+    assert b.env.seen == seeds_a[2] == episode_seed(3, 0, 2)
+    assert len(set(seeds_a)) == 4 and episode_seed(3, 1, 2) != episode_seed(3, 0, 2)

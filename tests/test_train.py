@@ -200,7 +200,7 @@ def _stage_setup(tmp_path: Path, vae_path: Path, **train: object) -> tuple[Path,
     return params, data
 
 
-def test_killed_run_resumes_from_its_checkpoint(tmp_path: Path, vae_path: Path) -> None:
+def test_killed_run_resumes_from_its_checkpoint_exactly(tmp_path: Path, vae_path: Path) -> None:
     params, data = _stage_setup(tmp_path, vae_path, iterations=60, checkpoint_every=20)
     args = ["stages/train.py", "--scenario", "roundabout", "--method", "taec"]
     args += ["--params", str(params), "--data", str(data)]
@@ -246,6 +246,28 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path: Path, vae_path: Path) 
     assert list(index[index["kind"] == "eval"]["iteration"]) == list(range(0, 61, 10))
     assert cli.main(["verify", str(data / "runs/roundabout/taec/seed0")]) == 0
     assert not (state.parent.parent / "seed0-recordings").exists()
+    assert saved["at_episode_start"]  # one env, SAC: checkpoints wait for an episode start
+
+    # Exact: the resumed run is the run it replaces (issue 17). An uninterrupted run of the
+    # same params gives the same curve, metrics and recordings (Rerun's own ids and
+    # timestamps aside: rrd sizes).
+    ref = tmp_path / "ref"
+    ref.mkdir()
+    _, ref_data = _stage_setup(ref, vae_path, iterations=60, checkpoint_every=20)
+    args_ref = [*args[:-1], str(ref_data)]
+    assert run_stage(*args_ref).returncode == 0
+    run, want = data / "runs/roundabout/taec/seed0", ref_data / "runs/roundabout/taec/seed0"
+    drop = ["wall_time_s"]
+    pd.testing.assert_frame_equal(
+        pd.read_csv(run / "curve.csv").drop(columns=drop),
+        pd.read_csv(want / "curve.csv").drop(columns=drop),
+    )
+    assert (run / "metrics.json").read_bytes() == (want / "metrics.json").read_bytes()
+    sizes = ["rrd_bytes"]  # Rerun stamps its own ids and times; MCAP is byte-exact
+    got = pd.read_parquet(run / "recordings/index.parquet").drop(columns=sizes)
+    pd.testing.assert_frame_equal(
+        got, pd.read_parquet(want / "recordings/index.parquet").drop(columns=sizes)
+    )
 
 
 def test_stage_refuses_unknown_cells_and_bad_params(tmp_path: Path, vae_path: Path) -> None:

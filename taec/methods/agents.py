@@ -31,6 +31,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from taec.methods.common import BevSpeedExtractor, GradientStepCounter
+from taec.methods.episodes import EpisodeSeeds
 from taec.methods.registry import METHODS, SKILL_METHODS, method_spec
 from taec.params import Params
 from taec.vae.model import SkillVAE
@@ -98,7 +99,10 @@ def make_agent(
     """
     spec = method_spec(method)
     scenarios = [scenario] if isinstance(scenario, gym.Env) else list(scenario)
-    envs = [Monitor(spec.wrap(s, vae, params)) for s in scenarios]
+    # Each training episode is seeded by its index (taec.methods.episodes): exact resume.
+    envs = [
+        Monitor(spec.wrap(EpisodeSeeds(s, seed, i), vae, params)) for i, s in enumerate(scenarios)
+    ]
     venv = DummyVecEnv([lambda e=e: e for e in envs])  # type: ignore[misc]
     k = spec.steps(vae, params)
     model = spec.learner.build(method, venv, params, k, policy_kwargs_for(params), seed, device)

@@ -7,7 +7,9 @@ while writing leaves the previous checkpoint intact:
 * ``buffer/*.npy``: the filled part of the replay buffer, one array per field (SAC);
 * ``rng.pkl``: Python, NumPy, torch and action-space RNG states;
 * ``state.json``: the fingerprint of what is being trained, iterations, env steps,
-  wall time so far and the learning curve so far.
+  wall time so far, the learning curve so far, and which training episode each env is
+  in (``at_episode_start``: the checkpoint was taken as one began, so a resume replays it
+  exactly; see :class:`taec.methods.run.EvalEveryIterations`).
 
 A checkpoint whose fingerprint differs from the run asking for it (other params, other
 decoder) is never resumed. One whose files are damaged (a model zip failing its CRC, a
@@ -58,6 +60,13 @@ class RunState:
     env_steps: int = 0
     wall_time_s: float = 0.0
     curve: list[dict[str, Any]] = field(default_factory=list)
+    at_episode_start: bool = False
+    """True when the checkpoint was taken as a training episode began (one env, an
+    off-policy learner): a resume then replays exactly what the run would have done."""
+    episodes: list[int] = field(default_factory=list)
+    """Per training env, the index of the episode in progress (taec.methods.episodes)."""
+    train_episode: list[int] | None = None
+    """``[episode index, iteration]`` of the recorder's training episode in progress."""
 
 
 def _buffer_arrays(model: BaseAlgorithm) -> dict[str, np.ndarray]:

@@ -33,6 +33,7 @@ import numpy as np
 import pandas as pd
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 from tqdm import tqdm
 
@@ -105,7 +106,10 @@ class EvalEveryIterations(BaseCallback):
 
     ``state`` carries what a resumed run already did (curve, env steps, wall time).
     ``checkpoint(state)`` is called every ``checkpoint_every`` iterations (after the
-    evaluation due at the same iteration, if any).
+    evaluation due at the same iteration, if any). With ``at_episode_start`` (one env, an
+    off-policy learner) it waits for the first training episode to begin after that
+    mark, at the start of SB3's next rollout: the last transition is then stored and
+    trained on, and the new episode can be replayed from its index, so a resume is exact.
     """
 
     def __init__(
@@ -119,6 +123,7 @@ class EvalEveryIterations(BaseCallback):
         checkpoint_every: int | None = None,
         checkpoint: Any = None,
         progress: tqdm | None = None,
+        at_episode_start: bool = False,
     ) -> None:
         super().__init__()
         self.agent, self.eval_env = agent, eval_env
@@ -133,6 +138,9 @@ class EvalEveryIterations(BaseCallback):
         self._next_ckpt = (done // every + 1) * every if every else None
         self._t0 = time.perf_counter()
         self._wall0 = self.state.wall_time_s
+        self.at_episode_start = at_episode_start
+        self._due = False
+        self._episode_ended = False
 
     @property
     def curve(self) -> list[dict[str, Any]]:
@@ -179,19 +187,32 @@ class EvalEveryIterations(BaseCallback):
         if not self.state.curve:
             self.evaluate_now()
 
+    def _save(self, at_episode_start: bool) -> None:
+        self._sync()
+        self.state.at_episode_start = at_episode_start
+        self._checkpoint(self.state)
+        every = self.checkpoint_every or 1
+        self._next_ckpt = (self.agent.iterations.count // every + 1) * every
+        self._due = False
+
+    def _on_rollout_start(self) -> None:
+        if self._due and self._episode_ended and self.agent.iterations.count < self.iterations:
+            self._save(at_episode_start=True)
+
     def _on_step(self) -> bool:
         for info in self.locals.get("infos", []):
             self.state.env_steps += int(info.get("skill_steps", 1))
+        self._episode_ended = bool(np.all(self.locals.get("dones", [False])))
         count = self.agent.iterations.count
         if self.progress is not None:
             self.progress.update(count - self.progress.n)
         if count >= self._next_eval:
             self.evaluate_now()
         if self._next_ckpt is not None and count >= self._next_ckpt and count < self.iterations:
-            self._sync()
-            self._checkpoint(self.state)
-            every = self.checkpoint_every or 1
-            self._next_ckpt = (count // every + 1) * every
+            if self.at_episode_start:
+                self._due = True  # saved when the next rollout starts a new episode
+            else:
+                self._save(at_episode_start=False)
         return count < self.iterations
 
 
@@ -222,7 +243,6 @@ def _resume(agent: Agent, ckpt: Path, env: VecEnv, device: str) -> Agent:
     model = learner.cls.load(ckpt / "model.zip", env=env, device=device)
     model._last_obs = None  # type: ignore[assignment]  # the env restarts with an episode
     restore_buffer(ckpt, model)
-    restore_rng(ckpt, model)
     agent.iterations.remove()
     counter = GradientStepCounter(learner.counted(model))
     return Agent(agent.method, agent.env, model, counter)
@@ -265,10 +285,28 @@ def _recordings(
 
 
 def _checkpoint(ckpt: Path, model: Any, state: RunState, recordings: RunRecordings | None) -> None:
-    """Index the recordings so far, then save the checkpoint."""
+    """Index the recordings so far, note which episodes are in progress, save the checkpoint."""
     if recordings is not None:
         recordings.writer.flush_index()
+        last = recordings.last_train_episode
+        state.train_episode = None if last is None else list(last)
+    # each env's EpisodeSeeds has already reset into the episode now in progress
+    state.episodes = [int(n) - 1 for n in model.get_env().get_attr("next_episode")]
     save_checkpoint(ckpt, model, state)
+
+
+def _replay_from(agent: Agent, state: RunState, recordings: RunRecordings | None) -> None:
+    """Put a resumed run where its checkpoint was, as a training episode began: the same
+    episode index per env (hence the same seeds), the recorder's episode name, and the
+    env reset into that episode, before the RNG states are restored."""
+    venv = agent.model.get_env()
+    assert venv is not None
+    for i, k in enumerate(state.episodes):  # set_attr would set it on the outer wrapper
+        venv.env_method("set_wrapper_attr", "next_episode", k, indices=[i])
+    if recordings is not None and state.train_episode is not None:
+        recordings.resume_train_episode(*state.train_episode)
+    agent.model._last_obs = venv.reset()  # type: ignore[assignment]
+    agent.model._last_episode_starts = np.ones((venv.num_envs,), dtype=bool)
 
 
 def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult:
@@ -302,8 +340,12 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
         if state is not None:
             agent = _resume(agent, ckpt, agent.env, device)
             agent.iterations.count = resumed = state.iterations
-            # A resumed segment starts a fresh episode, seeded by where it resumes.
-            agent.model.env.seed(spec.seed * 1_000_003 + agent.model.num_timesteps)  # type: ignore[union-attr]
+            if state.at_episode_start:  # exact: replay the episode the checkpoint began
+                _replay_from(agent, state, recordings)
+            else:  # a fresh episode (several envs, or PPO): resumable, not exact
+                for i, k in enumerate(state.episodes):
+                    agent.env.env_method("set_wrapper_attr", "next_episode", k + 1, indices=[i])
+            restore_rng(ckpt, agent.model)
         else:
             state = RunState(fingerprint=fingerprint)
         if recordings is not None:
@@ -327,6 +369,7 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
             checkpoint_every=params.train.checkpoint_every,
             checkpoint=lambda s: _checkpoint(ckpt, model, s, recordings),
             progress=bar,
+            at_episode_start=params.train.n_envs == 1 and isinstance(model, OffPolicyAlgorithm),
         )
         if agent.iterations.count < spec.iterations:
             model.learn(total_timesteps=10**12, callback=cb, reset_num_timesteps=resumed == 0)

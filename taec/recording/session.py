@@ -4,8 +4,9 @@
   named ``eval-it{iteration}-seed{episode seed}``.
 * **Scripted previews** (the ``scenario`` stage): ``preview-seed{seed}``, with the BEV.
 * **Training episodes**: every ``train_every_episodes``-th, lightweight (no BEV); named
-  ``train-it{iteration}-ep{n}``, n counting the run's training episodes (a resumed run
-  continues after the last one its checkpoint indexed, so names never repeat).
+  ``train-it{iteration}-ep{n}``, n counting the run's training episodes. A resumed run
+  replays the episode in progress at its checkpoint under the same name
+  (:meth:`RunRecordings.resume_train_episode`), so names never repeat.
 
 Files go to ``directory`` as they are made; the index is rewritten at every checkpoint,
 so a resumed run keeps what was recorded up to its checkpoint and records the rest again.
@@ -49,6 +50,14 @@ class RunRecordings:
         done = [r["episode_index"] for r in self.writer.rows if r["kind"] == "train"]
         self._train_episodes = max(done) + 1 if done else 0
         self._eval_episodes: dict[int, int] = {}
+        self._replay_iteration: int | None = None
+        self.last_train_episode: tuple[int, int] | None = None
+        """``(episode index, iteration)`` of the training episode started last."""
+
+    def resume_train_episode(self, episode: int, iteration: int) -> None:
+        """Make the next training episode number ``episode``, started at ``iteration``:
+        a resumed run replays the episode its checkpoint was in, under the same name."""
+        self._train_episodes, self._replay_iteration = int(episode), int(iteration)
 
     def bind(self, iteration: Callable[[], int]) -> None:
         """Where the current iteration (gradient steps so far) comes from."""
@@ -57,7 +66,9 @@ class RunRecordings:
     def _train_context(self, seed: int | None) -> dict[str, Any]:
         every = self.params.train_every_episodes
         n, self._train_episodes = self._train_episodes, self._train_episodes + 1
-        it = self.iteration()
+        it = self.iteration() if self._replay_iteration is None else self._replay_iteration
+        self._replay_iteration = None
+        self.last_train_episode = (n, it)
         return {
             "record": every > 0 and n % every == 0,
             "bev": False,
