@@ -9,7 +9,7 @@ while writing leaves the previous checkpoint intact:
 * ``state.json``: the fingerprint of what is being trained, iterations, env steps,
   wall time so far, the learning curve so far, and which training episode each env is
   in (``at_episode_start``: the checkpoint was taken as one began, so a resume replays it
-  exactly; see :class:`taec.methods.run.EvalEveryIterations`).
+  exactly; see :class:`taec.methods.callbacks.EvalEveryIterations`).
 
 A checkpoint whose fingerprint differs from the run asking for it (other params, other
 decoder) is never resumed. One whose files are damaged (a model zip failing its CRC, a
