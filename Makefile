@@ -25,8 +25,8 @@ repro: setup
 	$(BIN)/python -m taec.params params.yaml
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/dvc repro
 
-test: setup
-	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python -m pytest
+test: setup   # one worker per core; a module (and its module-scoped fixtures) stays on one worker
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python -m pytest -n auto --dist loadscope
 
 bench: setup
 	$(BIN)/python benchmarks/lattice.py

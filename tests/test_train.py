@@ -18,6 +18,7 @@ import torch
 from rerun.chunk import RrdReader
 
 from taec.executor import run_jobs
+from taec.methods.episodes import episode_seed
 from taec.methods.experiment import Cell, mean_curve, place_file, run_cell
 from taec.methods.run import RunSpec, train_run
 from taec.params import Params
@@ -286,3 +287,33 @@ def test_stage_refuses_unknown_cells_and_bad_params(tmp_path: Path, vae_path: Pa
     r = stage("train", "--scenario", "roundabout", "--method", "taec")
     assert r.returncode == 2 and "train.executor" in r.stderr and "'ray'" in r.stderr
     assert not (data / "runs").exists()
+
+
+def test_an_inexact_resume_names_training_episodes_by_their_seeds(
+    tmp_path: Path, vae_path: Path
+) -> None:
+    # Two envs: checkpoints fall mid-episode, so a resumed run starts each env's next
+    # episode (resumable, not exact). The recorder must count on from the episode that
+    # was in progress, so that "ep{n}" stays env 0's episode n (its seed), every k-th
+    # episode is recorded and no name repeats.
+    d = tiny_dict()
+    d["scenarios"] = {"names": ["highway"], "preview_episodes": 1}
+    d["train"].update(n_envs=2, checkpoint_every=10)
+    every = d["recording"]["train_every_episodes"] = 3
+    p = Params.model_validate(d)
+    spec = _spec(tmp_path, vae_path)
+    first = train_run(spec, p, progress=False)
+    assert first.resumed_from_iteration == 0
+    saved = json.loads((Path(spec.checkpoint_dir) / "state.json").read_text())
+    assert not saved["at_episode_start"]
+    # the case that tells: env 0 was in an episode that is not recorded
+    assert saved["train_episode"][0] % every != 0, saved
+    longer = RunSpec(spec.scenario, spec.method, spec.seed, 40, spec.checkpoint_dir, spec.vae_path)
+    r = train_run(longer, p, progress=False)
+    assert r.resumed_from_iteration >= 10
+    index = pd.read_parquet(io.BytesIO(r.files["recordings/index.parquet"]))
+    train = index[index["kind"] == "train"]
+    assert train["iteration"].max() > r.resumed_from_iteration and train["episode_id"].is_unique
+    assert (train["episode_index"] % every == 0).all()
+    for n, seed in zip(train["episode_index"], train["episode_seed"], strict=True):
+        assert seed == episode_seed(0, 0, int(n)), (n, seed)

@@ -180,14 +180,29 @@ def _checkpoint(ckpt: Path, model: Any, state: RunState, recordings: RunRecordin
     save_checkpoint(ckpt, model, state)
 
 
+def _set_next_episodes(venv: VecEnv, episodes: list[int]) -> None:
+    """Make env ``i`` of ``venv`` start training episode ``episodes[i]`` at its next reset
+    (taec.methods.episodes.EpisodeSeeds)."""
+    for i, k in enumerate(episodes):  # set_attr would set it on the outer wrapper
+        venv.env_method("set_wrapper_attr", "next_episode", k, indices=[i])
+
+
+def _continue_after(agent: Agent, state: RunState, recordings: RunRecordings | None) -> None:
+    """Resume a run whose checkpoint was taken mid-episode (several envs, or PPO): each env
+    starts the episode after the one it was in, and the recorder numbers training episodes
+    on from there, so no name repeats. Resumable, not exact."""
+    _set_next_episodes(agent.env, [k + 1 for k in state.episodes])
+    if recordings is not None and state.train_episode is not None:
+        recordings.resume_train_episode(state.train_episode[0] + 1)
+
+
 def _replay_from(agent: Agent, state: RunState, recordings: RunRecordings | None) -> None:
     """Put a resumed run where its checkpoint was, as a training episode began: the same
     episode index per env (hence the same seeds), the recorder's episode name, and the
     env reset into that episode, before the RNG states are restored."""
     venv = agent.model.get_env()
     assert venv is not None
-    for i, k in enumerate(state.episodes):  # set_attr would set it on the outer wrapper
-        venv.env_method("set_wrapper_attr", "next_episode", k, indices=[i])
+    _set_next_episodes(venv, state.episodes)
     if recordings is not None and state.train_episode is not None:
         recordings.resume_train_episode(*state.train_episode)
     agent.model._last_obs = venv.reset()  # type: ignore[assignment]
@@ -228,8 +243,7 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
             if state.at_episode_start:  # exact: replay the episode the checkpoint began
                 _replay_from(agent, state, recordings)
             else:  # a fresh episode (several envs, or PPO): resumable, not exact
-                for i, k in enumerate(state.episodes):
-                    agent.env.env_method("set_wrapper_attr", "next_episode", k + 1, indices=[i])
+                _continue_after(agent, state, recordings)
             restore_rng(ckpt, agent.model)
         else:
             state = RunState(fingerprint=fingerprint)

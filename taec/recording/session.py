@@ -54,10 +54,12 @@ class RunRecordings:
         self.last_train_episode: tuple[int, int] | None = None
         """``(episode index, iteration)`` of the training episode started last."""
 
-    def resume_train_episode(self, episode: int, iteration: int) -> None:
-        """Make the next training episode number ``episode``, started at ``iteration``:
-        a resumed run replays the episode its checkpoint was in, under the same name."""
-        self._train_episodes, self._replay_iteration = int(episode), int(iteration)
+    def resume_train_episode(self, episode: int, iteration: int | None = None) -> None:
+        """Make the next training episode number ``episode``; with ``iteration``, named as
+        started there: a resumed run replays the episode its checkpoint was in, under the
+        same name. Without it, the episode takes the iteration it starts at."""
+        self._train_episodes = int(episode)
+        self._replay_iteration = None if iteration is None else int(iteration)
 
     def bind(self, iteration: Callable[[], int]) -> None:
         """Where the current iteration (gradient steps so far) comes from."""
