@@ -16,7 +16,12 @@ display frame (:mod:`taec.recording.scene`):
 ``controls/steering``        executed steering angle [rad]
 ``reward/total``             the step reward, and ``reward/<term>`` for each term
 ``bev``                      the BEV observation ``(channel, row, col)`` uint8
+``bev_composite``            the same BEV, all five channels in one class image
 ===========================  =====================================================
+
+The default blueprint opens on a top-down scene that follows the ego (its 3-D eye
+tracks ``world/ego``), with the whole road one tab away, and the BEV composite with the
+raw channels one tab away.
 
 Evaluation and preview files embed the default blueprint; training-episode files leave it
 out and the run's ``recordings/taec.rbl`` holds it. The run metadata and the outcome are
@@ -35,10 +40,25 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from taec.envs.bev import ROUTE
 from taec.recording.episode import EpisodeLog
 from taec.recording.scene import RoadLines, to_display
 
-__all__ = ["write_rrd", "write_blueprint", "default_blueprint", "TRAIL_STEPS", "APP_ID"]
+__all__ = [
+    "write_rrd",
+    "write_blueprint",
+    "default_blueprint",
+    "follow_eye",
+    "bev_composite",
+    "bev_annotation",
+    "resave_rrd",
+    "BEV_CLASSES",
+    "TRAIL_STEPS",
+    "APP_ID",
+    "EGO_ENTITY",
+    "BEV_ENTITY",
+    "BEV_COMPOSITE_ENTITY",
+]
 
 APP_ID = "taec"
 TRAIL_STEPS = 50
@@ -49,21 +69,101 @@ OTHER_RGBA = (70, 130, 230, 255)
 PLAN_RGBA = (230, 60, 200, 255)
 ROUTE_RGBA = (255, 170, 40, 255)
 
+EGO_ENTITY = "world/ego"
+BEV_ENTITY = "bev"
+BEV_COMPOSITE_ENTITY = "bev_composite"
+FOLLOW_HEIGHT_M = 45.0
+"""Height of the following eye above the ego [m]: about 45 m of road across the view,
+a car some 80-100 px long in a 900 px wide scene view."""
+
+BEV_CLASSES: tuple[tuple[int, str, tuple[int, int, int]], ...] = (
+    (0, "off-road", (0, 0, 0)),
+    (1, "road", (70, 70, 70)),
+    (2, "route", (150, 100, 25)),
+    (3, "vehicles t-2", (30, 55, 100)),
+    (4, "vehicles t-1", (45, 85, 160)),
+    (5, "ego history", EGO_RGBA[:3]),
+    (6, "vehicles t", OTHER_RGBA[:3]),
+)
+"""The BEV composite's classes: id, label, colour."""
+# Which channel, at or above which value, paints each class; painted in class order, so
+# later classes lie on top (vehicles at t over their past, everything over the road).
+_BEV_LAYERS: tuple[tuple[int, int, int], ...] = (
+    (0, 1, 1),  # any lane
+    (0, ROUTE, 2),  # the route's lanes
+    (4, 1, 3),
+    (3, 1, 4),
+    (1, 1, 5),
+    (2, 1, 6),
+)
+
+
+def follow_eye(height_m: float = FOLLOW_HEIGHT_M) -> rrb.EyeControls3D:
+    """An orbital eye almost straight above the ego, following ``world/ego``.
+
+    Returns the eye; +X (the highway's direction of travel) runs right and +Y up. It is
+    tilted by a few degrees because an orbital eye looking exactly along its up axis has
+    no defined screen up.
+    """
+    return rrb.EyeControls3D(
+        kind=rrb.Eye3DKind.Orbital,
+        position=[0.0, -0.08 * height_m, height_m],
+        look_target=[0.0, 0.0, 0.0],
+        eye_up=[0.0, 0.0, 1.0],
+        tracking_entity=EGO_ENTITY,
+    )
+
 
 def default_blueprint() -> rrb.Blueprint:
-    """Scene view, time series of speed, controls and reward, and the BEV tensor."""
+    """The default layout: returns a blueprint of the scene (following the ego, or the
+    whole road), time series of speed, controls and reward, and the BEV (colour
+    composite, or the raw channel tensor)."""
+    scene = rrb.Tabs(
+        rrb.Spatial3DView(origin="world", name="follow ego", eye_controls=follow_eye()),
+        rrb.Spatial3DView(origin="world", name="whole road"),
+        active_tab=0,
+    )
+    bev = rrb.Tabs(
+        rrb.Spatial2DView(origin=BEV_COMPOSITE_ENTITY, name="BEV (5 channels)"),
+        rrb.TensorView(origin=BEV_ENTITY, name="BEV raw channels"),
+        active_tab=0,
+    )
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial3DView(origin="world", name="scene"),
+            scene,
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="speed", name="speed [m/s]"),
                 rrb.TimeSeriesView(origin="controls", name="controls"),
                 rrb.TimeSeriesView(origin="reward", name="reward"),
-                rrb.TensorView(origin="bev", name="BEV"),
+                bev,
+                row_shares=[1, 1, 1, 2],
             ),
             column_shares=[2, 1],
         ),
         collapse_panels=True,
+    )
+
+
+def bev_composite(bev: np.ndarray) -> np.ndarray:
+    """All five BEV channels ``(5, H, W)`` uint8 in one picture: returns ``(H, W)`` uint8
+    class ids of :data:`BEV_CLASSES` (road, route, vehicles at t-2, t-1, ego history,
+    vehicles at t), which ``write_rrd`` logs as a segmentation image coloured by an
+    annotation context.
+
+    A class image rather than an RGB ``rr.Image``: one byte a pixel instead of three
+    (evaluation files grow by a quarter instead of 40 %), and hovering a pixel in the
+    viewer names its class.
+    """
+    out = np.zeros(bev.shape[1:], dtype=np.uint8)
+    for channel, threshold, cls in _BEV_LAYERS:
+        out[bev[channel] >= threshold] = cls
+    return out
+
+
+def bev_annotation() -> rr.AnnotationContext:
+    """Returns the annotation context that colours and names the BEV composite's classes."""
+    return rr.AnnotationContext(
+        [rr.AnnotationInfo(id=i, label=label, color=rgb) for i, label, rgb in BEV_CLASSES]
     )
 
 
@@ -127,7 +227,7 @@ def write_blueprint(path: str | Path) -> None:
 def write_rrd(log: EpisodeLog, path: str | Path, embed_blueprint: bool = True) -> None:
     """Write ``log`` to ``path`` (call through :mod:`taec.recording.writer` for atomicity).
 
-    ``embed_blueprint=False`` leaves out the default blueprint (about 49 kB, a third of
+    ``embed_blueprint=False`` leaves out the default blueprint (about 75 kB, half of
     a short training episode's file); open such a file with the run's ``taec.rbl``.
     """
     rec = rr.RecordingStream(APP_ID, recording_id=log.episode_id, send_properties=False)
@@ -152,7 +252,7 @@ def write_rrd(log: EpisodeLog, path: str | Path, embed_blueprint: bool = True) -
     index = [rr.TimeColumn("step", sequence=steps), rr.TimeColumn("sim_time", duration=times)]
 
     ego = np.stack([f.ego for f in frames])
-    _send_boxes(rec, "world/ego", index, ego, [1] * len(ego), EGO_RGBA)
+    _send_boxes(rec, EGO_ENTITY, index, ego, [1] * len(ego), EGO_RGBA)
     trail_xy = np.column_stack([to_display(ego[:, :2]), np.full(len(ego), 0.05)])
     trails = [trail_xy[max(0, i - TRAIL_STEPS) : i + 1] for i in range(len(ego))]
     rec.send_columns(
@@ -195,10 +295,59 @@ def write_rrd(log: EpisodeLog, path: str | Path, embed_blueprint: bool = True) -
             entity, indexes=index, columns=rr.Scalars.columns(scalars=np.asarray(values, float))
         )
 
+    if any(f.bev is not None for f in frames):
+        rec.log(BEV_COMPOSITE_ENTITY, bev_annotation(), static=True)
     for f in frames:
         if f.bev is not None:
             rec.set_time("step", sequence=f.step)
             rec.set_time("sim_time", duration=f.time_s)
-            rec.log("bev", rr.Tensor(f.bev, dim_names=["channel", "row", "col"]))
+            rec.log(BEV_ENTITY, rr.Tensor(f.bev, dim_names=["channel", "row", "col"]))
+            rec.log(BEV_COMPOSITE_ENTITY, rr.SegmentationImage(bev_composite(f.bev)))
+    rec.flush()
+    rec.disconnect()
+
+
+def _bev_rows(chunk: Any) -> list[tuple[int, Any, np.ndarray]]:
+    """The ``(step, sim_time, bev)`` rows of a ``/bev`` chunk read back from a file."""
+    batch = chunk.to_record_batch()
+    rows = zip(
+        batch.column("step").to_pylist(),
+        batch.column("sim_time").to_pylist(),
+        batch.column("Tensor:data").to_pylist(),
+        strict=True,
+    )
+    return [
+        (step, t, np.asarray(d["buffer"], dtype=np.uint8).reshape(d["shape"]))
+        for step, t, (d,) in rows
+    ]
+
+
+def resave_rrd(src: str | Path, dst: str | Path) -> None:
+    """Write ``src``'s recording to ``dst`` with the current default blueprint embedded,
+    adding the BEV composite if ``src`` (recorded before it existed) lacks it.
+
+    For files whose embedded blueprint is older than :func:`default_blueprint`: opening
+    such a file together with a new ``.rbl`` leaves it to chance which one the viewer
+    shows (both arrive at once), while a file holding one blueprint opens with it.
+    """
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(src))
+    store = reader.recordings()[0]
+    chunks = list(reader.stream(store=store))
+    rec = rr.RecordingStream(APP_ID, recording_id=store.recording_id, send_properties=False)
+    rr.set_log_time_enabled(False, recording=rec)
+    rr.set_log_tick_enabled(False, recording=rec)
+    rec.save(str(dst), default_blueprint=default_blueprint())
+    rec.send_chunks(chunks)
+    if not any(str(c.entity_path) == f"/{BEV_COMPOSITE_ENTITY}" for c in chunks):
+        bev_chunks = [c for c in chunks if str(c.entity_path) == f"/{BEV_ENTITY}"]
+        bev = [row for c in bev_chunks for row in _bev_rows(c)]
+        if bev:
+            rec.log(BEV_COMPOSITE_ENTITY, bev_annotation(), static=True)
+        for step, sim_time, img in bev:
+            rec.set_time("step", sequence=step)
+            rec.set_time("sim_time", duration=sim_time)
+            rec.log(BEV_COMPOSITE_ENTITY, rr.SegmentationImage(bev_composite(img)))
     rec.flush()
     rec.disconnect()

@@ -32,6 +32,7 @@ __all__ = [
     "read_rrd",
     "rrd_verify_cli",
     "rerun_executable",
+    "read_blueprint",
 ]
 
 
@@ -135,6 +136,33 @@ def read_rrd(path: str | Path) -> RrdSummary:
         raise
     except Exception as e:  # the reader raises plain exceptions (ValueError, OSError, ...)
         raise RecordingError(f"{path}: unreadable RRD ({type(e).__name__}: {e})") from e
+    return out
+
+
+def read_blueprint(path: str | Path) -> dict[str, dict[str, Any]]:
+    """The blueprint of a ``.rbl`` file, or the one a ``.rrd`` file embeds.
+
+    Returns ``{entity path: {component: value}}`` with each component's last value
+    (``/view/<id>`` entities hold ``ViewBlueprint:*``, ``/view/<id>/EyeControls3D`` the
+    3-D eye, ``/container/<id>`` the containers). Raises :class:`RecordingError` when the
+    file holds no blueprint.
+    """
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(path))
+    stores = reader.blueprints()
+    if not stores:
+        raise RecordingError(f"{path}: no blueprint")
+    out: dict[str, dict[str, Any]] = {}
+    for chunk in reader.stream(store=stores[-1]):
+        batch = chunk.to_record_batch()
+        comps = out.setdefault(str(chunk.entity_path), {})
+        for name in batch.schema.names:
+            if ":" in name and not name.startswith("rerun."):
+                values = [v for v in batch.column(name).to_pylist() if v is not None]
+                if values:
+                    last = values[-1]
+                    comps[name] = last[0] if isinstance(last, list) and len(last) == 1 else last
     return out
 
 
