@@ -5,28 +5,47 @@ Examples::
     taec-recordings list data/runs/highway/taec --kind eval --termination crash --last-eval
     taec-recordings open eval-it0010000-seed1000003 data/runs/highway/taec/seed0
     taec-recordings open eval-it0010000-seed1000003 data/runs --web
+    taec-recordings open --web --run eval-it0010000-seed1000003 data/runs/highway/taec/seed0
     taec-recordings verify data/runs/highway/taec/seed0/recordings
 
 ``list`` reads every ``recordings/index.parquet`` under a path (a run, a cell, all of
-``data/runs``); ``open`` prints the command that shows an episode (it starts nothing);
-``verify`` reads every file back with both formats' readers.
+``data/runs``); ``open`` prints the command that shows an episode, and with ``--web
+--run`` starts Rerun's web viewer on 127.0.0.1 itself, prints its URL and serves until
+Ctrl-C; ``verify`` reads every file back with both formats' readers.
 """
 
 from __future__ import annotations
 
 import argparse
 import shlex
+import signal
+import subprocess
 import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
 import pandas as pd
 
 from taec.recording.index import read_index
-from taec.recording.verify import RecordingError, read_mcap, read_rrd
+from taec.recording.rerun import EGO_ENTITY, resave_rrd
+from taec.recording.verify import (
+    RecordingError,
+    read_blueprint,
+    read_mcap,
+    read_rrd,
+    rerun_executable,
+)
 from taec.recording.writer import BLUEPRINT_NAME
 
-__all__ = ["main", "select", "open_command"]
+__all__ = ["main", "select", "open_command", "serve_command", "viewer_url", "serve_web"]
+
+FOXGLOVE_LAYOUT = Path(__file__).with_name("foxglove_layout.json")
+"""Foxglove layout for the MCAP files (Layouts menu -> Import from file)."""
+WEB_PORT = 9090
+"""Rerun's default web-viewer (HTTP) port."""
+GRPC_PORT = 9876
+"""Rerun's default gRPC port, which the web viewer reads the recording from."""
 
 _LIST_COLUMNS = ["episode_id", "kind", "iteration", "seed", "termination", "return", "steps"]
 
@@ -60,12 +79,112 @@ def open_command(row: pd.Series, web: bool = False, foxglove: bool = False) -> s
     """The shell command that shows the episode of ``row`` (Rerun, web Rerun or Foxglove)."""
     if foxglove:
         mcap = Path(row["dir"]) / row["mcap"]
-        return f"# open in Foxglove (app or https://app.foxglove.dev): {shlex.quote(str(mcap))}"
+        return (
+            f"# open in Foxglove (app or https://app.foxglove.dev): {shlex.quote(str(mcap))}"
+            f"  (layout: {FOXGLOVE_LAYOUT})"
+        )
     files = shlex.quote(str(Path(row["dir"]) / row["rrd"]))
     blueprint = Path(row["dir"]) / BLUEPRINT_NAME
     if row["kind"] == "train" and blueprint.exists():  # its file carries no blueprint
         files += " " + shlex.quote(str(blueprint))
     return f"rerun --serve-web --bind 127.0.0.1 {files}" if web else f"rerun {files}"
+
+
+def _has_current_blueprint(rrd: Path) -> bool:
+    """Whether ``rrd`` embeds a blueprint with today's ego-following scene view."""
+    try:
+        blueprint = read_blueprint(rrd)
+    except RecordingError:
+        return False
+    eyes = [c.get("EyeControls3D:tracking_entity") for c in blueprint.values()]
+    return EGO_ENTITY in eyes
+
+
+def _episode_files(row: pd.Series, scratch: Path) -> list[Path]:
+    """The files to open ``row``'s episode with.
+
+    Returns a training episode's ``.rrd`` with the run's ``taec.rbl`` (its file carries
+    no blueprint); an evaluation or preview file as it is when it embeds the current
+    blueprint, else a copy re-saved under ``scratch`` with it (and the BEV composite).
+    """
+    rrd = Path(row["dir"]) / row["rrd"]
+    run_blueprint = Path(row["dir"]) / BLUEPRINT_NAME
+    if row["kind"] == "train":
+        return [rrd, run_blueprint] if run_blueprint.exists() else [rrd]
+    if _has_current_blueprint(rrd):
+        return [rrd]
+    resaved = scratch / rrd.name
+    resave_rrd(rrd, resaved)
+    return [resaved]
+
+
+def serve_command(
+    files: Sequence[str | Path], web_port: int = WEB_PORT, grpc_port: int = GRPC_PORT
+) -> list[str]:
+    """Returns the argv of ``rerun --serve-web`` for ``files``, bound to 127.0.0.1.
+
+    The ``rerun`` binary is the one beside this Python (the rerun-sdk's), else on PATH.
+    """
+    exe = rerun_executable()
+    if exe is None:
+        raise FileNotFoundError("the `rerun` command is not on PATH (it ships with rerun-sdk)")
+    return [
+        exe,
+        "--serve-web",
+        "--bind",
+        "127.0.0.1",
+        "--web-viewer-port",
+        str(web_port),
+        "--port",
+        str(grpc_port),
+        *map(str, files),
+    ]
+
+
+def viewer_url(web_port: int = WEB_PORT, grpc_port: int = GRPC_PORT) -> str:
+    """Returns the web viewer's URL, pointed at the gRPC server that holds the files.
+
+    Rerun logs the same URL with ``localhost``, which may resolve to ``::1`` while the
+    server listens on 127.0.0.1 only; this one names the address.
+    """
+    proxy = f"rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc_port}%2Fproxy"
+    return f"http://127.0.0.1:{web_port}/?url={proxy}"
+
+
+def serve_web(
+    files: Sequence[str | Path],
+    web_port: int = WEB_PORT,
+    grpc_port: int = GRPC_PORT,
+    stop_timeout_s: float = 10.0,
+) -> int:
+    """Run ``rerun --serve-web`` on ``files`` until it exits or Ctrl-C.
+
+    Returns the viewer's exit status, or 0 after Ctrl-C: SIGINT is forwarded to the
+    viewer (a terminal sends it to both, a test or a supervisor maybe to us alone), which
+    is terminated, then killed, if it has not stopped within ``stop_timeout_s``.
+    """
+    proc = subprocess.Popen(serve_command(files, web_port, grpc_port))
+    print(f"Rerun web viewer: {viewer_url(web_port, grpc_port)}  (Ctrl-C stops it)", flush=True)
+    try:
+        return proc.wait()
+    except KeyboardInterrupt:
+        _stop(proc, stop_timeout_s)
+        return 0
+
+
+def _stop(proc: subprocess.Popen[bytes], timeout_s: float) -> None:
+    """Stop ``proc``: SIGINT, then SIGTERM, then SIGKILL, each given ``timeout_s``."""
+    for stop in (lambda: proc.send_signal(signal.SIGINT), proc.terminate, proc.kill):
+        if proc.poll() is not None:
+            return
+        stop()
+        try:
+            proc.wait(timeout=timeout_s)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+        except KeyboardInterrupt:  # a second Ctrl-C: escalate at once
+            continue
 
 
 def _list(args: argparse.Namespace) -> int:
@@ -86,6 +205,14 @@ def _open(args: argparse.Namespace) -> int:
     if match.empty:
         print(f"no episode {args.episode!r} under {args.path}", file=sys.stderr)
         return 1
+    if args.run:
+        if not args.web or args.foxglove:
+            print("--run starts the web viewer: use it with --web", file=sys.stderr)
+            return 2
+        row = match.iloc[0]  # the same episode id in several runs: the first
+        with tempfile.TemporaryDirectory(prefix="taec-viewer-") as scratch:
+            files = _episode_files(row, Path(scratch))
+            return serve_web(files, args.web_port, args.grpc_port)
     for _, row in match.iterrows():
         print(open_command(row, web=args.web, foxglove=args.foxglove))
     return 0
@@ -128,6 +255,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("path", nargs="?", default="data/runs")
     p.add_argument("--web", action="store_true", help="the web viewer, bound to 127.0.0.1")
     p.add_argument("--foxglove", action="store_true", help="the MCAP file for Foxglove")
+    p.add_argument(
+        "--run", action="store_true", help="with --web: start the viewer, serve until Ctrl-C"
+    )
+    p.add_argument("--web-port", type=int, default=WEB_PORT, help="web viewer HTTP port")
+    p.add_argument("--grpc-port", type=int, default=GRPC_PORT, help="Rerun gRPC port")
     p.set_defaults(func=_open)
     p = sub.add_parser("verify", help="read every recording back, both formats")
     p.add_argument("path", nargs="?", default="data/runs")
