@@ -206,48 +206,96 @@ TITLE_BAR_PX = 30
 """Height of a view's title bar (tab names), left out of the ego search."""
 
 
+class Page:
+    """One browser tab of :class:`Cdp`: load, screenshot, click."""
+
+    def __init__(self, cdp: Cdp, size: tuple[int, int]) -> None:
+        self.cdp = cdp
+        target = cdp.call("Target.createTarget", url="about:blank")["targetId"]
+        self.session = cdp.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
+        w, h = size
+        metrics = {"width": w, "height": h, "deviceScaleFactor": 1, "mobile": False}
+        cdp.call("Emulation.setDeviceMetricsOverride", self.session, **metrics)
+
+    def goto(self, url: str) -> None:
+        """Start loading ``url``."""
+        self.cdp.call("Page.navigate", self.session, url=url)
+
+    def shot(self) -> np.ndarray:
+        """Returns a screenshot as ``(H, W, 3)`` uint8 RGB."""
+        png = self.cdp.call("Page.captureScreenshot", self.session, format="png")["data"]
+        return np.asarray(Image.open(io.BytesIO(base64.b64decode(png))).convert("RGB"))
+
+    def click(self, x: float, y: float) -> None:
+        """A left click at ``(x, y)`` CSS pixels."""
+        for kind in ("mousePressed", "mouseReleased"):
+            event = {"type": kind, "x": x, "y": y, "button": "left", "clickCount": 1}
+            self.cdp.call("Input.dispatchMouseEvent", self.session, **event)
+
+
+PAUSE_BUTTON = (26, 15)
+"""Rerun 0.46's play/pause button: x from the left, y from the bottom [px]."""
+
+
+def time_bar(rgb: np.ndarray) -> tuple[int, int, int]:
+    """Returns ``(x_first, x_last, y)`` of the time panel's bar of event ticks: the first
+    and last dark pixels of the row of the pause button, right of the speed controls."""
+    y = rgb.shape[0] - PAUSE_BUTTON[1]
+    dark = np.flatnonzero(rgb[y, :, :].max(axis=1) < 120)
+    dark = dark[(dark > rgb.shape[1] * 0.2) & (dark < rgb.shape[1] * 0.95)]
+    return int(dark[0]), int(dark[-1]), y
+
+
+def seek(page: Page, fraction: float, settle_s: float) -> np.ndarray:
+    """Pause playback at ``fraction`` of the timeline; returns the screenshot there.
+
+    The viewer starts playing as data arrives; a click on the bar moves the time there
+    and a click on the pause button stops it (clicked again if it started it instead).
+    """
+    x0, x1, y = time_bar(page.shot())
+    x = x0 + fraction * (x1 - x0)
+    pause = (PAUSE_BUTTON[0], y)
+    page.click(*pause)
+    page.click(x, y)
+    for _ in range(3):
+        time.sleep(settle_s)
+        before = page.shot()
+        time.sleep(1.0)
+        after = page.shot()
+        if np.array_equal(before, after):
+            return after
+        page.click(*pause)  # it was paused: that click played it
+        page.click(x, y)
+    return after
+
+
 def capture(
-    url: str, size: tuple[int, int], wait_s: float, settle_s: float = 3.0
+    url: str,
+    size: tuple[int, int],
+    wait_s: float,
+    at: float | None = None,
+    settle_s: float = 3.0,
 ) -> tuple[np.ndarray, float]:
-    """Load ``url`` in headless Chromium; returns the screenshot as RGB once the ego shows
+    """Load ``url`` in headless Chromium; returns a screenshot as RGB, once the ego shows
     in the scene view (and ``settle_s`` more), or after ``wait_s``; and the seconds that
-    took."""
+    took. With ``at``, paused at that fraction of the episode (0: its first step)."""
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
         raise FileNotFoundError("chromium is not installed (apt-get install chromium)")
-    w, h = size
-    args = [
-        "--headless=new",
-        "--no-sandbox",
-        "--use-angle=swiftshader",
-        "--enable-unsafe-swiftshader",
-        "--ignore-gpu-blocklist",
-        f"--window-size={w},{h}",
-        "about:blank",
-    ]
+    args = ["--headless=new", "--no-sandbox", "--use-angle=swiftshader"]
+    args += ["--enable-unsafe-swiftshader", "--ignore-gpu-blocklist"]
+    args += [f"--window-size={size[0]},{size[1]}", "about:blank"]
     cdp = Cdp(chromium, args)
     start = time.monotonic()
     try:
-        target = cdp.call("Target.createTarget", url="about:blank")["targetId"]
-        session = cdp.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
-        cdp.call(
-            "Emulation.setDeviceMetricsOverride",
-            session,
-            width=w,
-            height=h,
-            deviceScaleFactor=1,
-            mobile=False,
-        )
-        cdp.call("Page.enable", session)
-        cdp.call("Page.navigate", session, url=url)
+        page = Page(cdp, size)
+        page.goto(url)
         while True:
             time.sleep(2.0)
-            png = cdp.call("Page.captureScreenshot", session, format="png")["data"]
-            rgb = np.asarray(Image.open(io.BytesIO(base64.b64decode(png))).convert("RGB"))
+            rgb = page.shot()
             if find_ego(rgb) is not None:
                 time.sleep(settle_s)  # the rest of the panels finish drawing
-                png = cdp.call("Page.captureScreenshot", session, format="png")["data"]
-                rgb = np.asarray(Image.open(io.BytesIO(base64.b64decode(png))).convert("RGB"))
+                rgb = page.shot() if at is None else seek(page, at, settle_s)
                 return rgb, time.monotonic() - start
             if time.monotonic() - start > wait_s:
                 return rgb, time.monotonic() - start
@@ -270,6 +318,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("docs/viewer_rerun.png"))
     p.add_argument("--size", default="1600x1000", help="browser window, WIDTHxHEIGHT")
     p.add_argument("--wait", type=float, default=90.0, help="give up after [s]")
+    p.add_argument(
+        "--at", type=float, help="pause at this fraction of the episode (0: its first step)"
+    )
     args = p.parse_args(argv)
     size = tuple(int(v) for v in args.size.split("x"))
     web, grpc = free_port(), free_port()
@@ -283,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         try:
             wait_http(f"http://127.0.0.1:{web}/", 30.0)
-            rgb, took = capture(viewer_url(web, grpc), (size[0], size[1]), args.wait)
+            rgb, took = capture(viewer_url(web, grpc), (size[0], size[1]), args.wait, args.at)
         finally:
             server.terminate()
             server.wait(timeout=10)
