@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from taec.recording.cli import serve_command, viewer_url
+from taec.recording.cli import start_viewer, stop_viewer, viewer_url
 from taec.recording.rerun import resave_rrd
 
 
@@ -327,17 +327,12 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="taec-shot-") as tmp:
         rrd = Path(tmp) / "episode.rrd"
         resave_rrd(args.rrd, rrd)
-        server = subprocess.Popen(
-            serve_command([rrd], web, grpc),
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
+        server = start_viewer([rrd], web, grpc, quiet=True)
         try:
             wait_http(f"http://127.0.0.1:{web}/", 30.0)
             rgb, took = capture(viewer_url(web, grpc), (size[0], size[1]), args.wait, args.at)
         finally:
-            server.terminate()
-            server.wait(timeout=10)
+            stop_viewer(server)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     Image.fromarray(rgb).save(args.out, optimize=True)
     x0, y0, x1, y1 = scene_view(rgb)

@@ -189,6 +189,28 @@ def _answers(url: str) -> bool:
         return False
 
 
+def _children(pid: int) -> list[int]:
+    """``pid``'s descendants (from /proc), children first."""
+    kids: list[int] = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            kids.append(int(stat.parent.name))
+    return kids + [g for k in kids for g in _children(k)]
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, exited but not yet reaped, does not)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
 def test_open_web_run_serves_the_episode_and_stops_on_ctrl_c(run_dir) -> None:
     out, episode = run_dir
     web, grpc = _free_port(), _free_port()
@@ -210,9 +232,13 @@ def test_open_web_run_serves_the_episode_and_stops_on_ctrl_c(run_dir) -> None:
         while not _answers(f"http://127.0.0.1:{web}/") and time.monotonic() < end:
             time.sleep(0.2)
         assert _answers(url.group(0))
+        viewer = _children(proc.pid)
+        assert viewer  # the launcher, and the binary below it
         proc.send_signal(signal.SIGINT)  # to the CLI only: it must stop the viewer itself
         assert proc.wait(timeout=10) == 0
         assert not _answers(f"http://127.0.0.1:{web}/")  # the viewer is gone too
+        time.sleep(0.5)
+        assert not [pid for pid in viewer if _alive(pid)], "a viewer process was left"
     finally:
         if proc.poll() is None:
             proc.kill()

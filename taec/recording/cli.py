@@ -17,6 +17,7 @@ Ctrl-C; ``verify`` reads every file back with both formats' readers.
 from __future__ import annotations
 
 import argparse
+import os
 import shlex
 import signal
 import subprocess
@@ -38,7 +39,16 @@ from taec.recording.verify import (
 )
 from taec.recording.writer import BLUEPRINT_NAME
 
-__all__ = ["main", "select", "open_command", "serve_command", "viewer_url", "serve_web"]
+__all__ = [
+    "main",
+    "select",
+    "open_command",
+    "serve_command",
+    "viewer_url",
+    "start_viewer",
+    "stop_viewer",
+    "serve_web",
+]
 
 FOXGLOVE_LAYOUT = Path(__file__).with_name("foxglove_layout.json")
 """Foxglove layout for the MCAP files (Layouts menu -> Import from file)."""
@@ -151,40 +161,69 @@ def viewer_url(web_port: int = WEB_PORT, grpc_port: int = GRPC_PORT) -> str:
     return f"http://127.0.0.1:{web_port}/?url={proxy}"
 
 
+def start_viewer(
+    files: Sequence[str | Path],
+    web_port: int = WEB_PORT,
+    grpc_port: int = GRPC_PORT,
+    quiet: bool = False,
+) -> subprocess.Popen[bytes]:
+    """Start ``rerun --serve-web`` on ``files``; returns its process, in its own group.
+
+    ``rerun`` is a Python launcher with the real binary as its child: a signal to the
+    launcher alone leaves the binary serving, so :func:`stop_viewer` signals the group.
+    """
+    out = subprocess.DEVNULL if quiet else None
+    cmd = serve_command(files, web_port, grpc_port)
+    return subprocess.Popen(cmd, process_group=0, stdout=out, stderr=out)
+
+
+def stop_viewer(proc: subprocess.Popen[bytes], timeout_s: float = 10.0) -> None:
+    """Stop a :func:`start_viewer` process group: SIGINT, SIGTERM, then SIGKILL, each
+    given ``timeout_s``; a second Ctrl-C meanwhile escalates at once."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        if proc.poll() is not None:
+            return
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(timeout=timeout_s)
+            return
+        except (subprocess.TimeoutExpired, KeyboardInterrupt):
+            continue
+
+
 def serve_web(
     files: Sequence[str | Path],
     web_port: int = WEB_PORT,
     grpc_port: int = GRPC_PORT,
     stop_timeout_s: float = 10.0,
 ) -> int:
-    """Run ``rerun --serve-web`` on ``files`` until it exits or Ctrl-C.
+    """Run ``rerun --serve-web`` on ``files`` until it exits, Ctrl-C or SIGTERM.
 
-    Returns the viewer's exit status, or 0 after Ctrl-C: SIGINT is forwarded to the
-    viewer (a terminal sends it to both, a test or a supervisor maybe to us alone), which
-    is terminated, then killed, if it has not stopped within ``stop_timeout_s``.
+    Returns the viewer's exit status, or 0 once stopped (:func:`stop_viewer`) after
+    Ctrl-C (SIGINT, from a terminal or sent to this process alone) or SIGTERM.
     """
-    proc = subprocess.Popen(serve_command(files, web_port, grpc_port))
+    proc = start_viewer(files, web_port, grpc_port)
     print(f"Rerun web viewer: {viewer_url(web_port, grpc_port)}  (Ctrl-C stops it)", flush=True)
+    # An inherited "ignore" (a job started with `&` by a script) would make Ctrl-C and
+    # SIGTERM do nothing; both become KeyboardInterrupt while the viewer runs.
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    for sig in previous:
+        signal.signal(sig, _interrupt)
     try:
         return proc.wait()
     except KeyboardInterrupt:
-        _stop(proc, stop_timeout_s)
+        stop_viewer(proc, stop_timeout_s)
         return 0
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
-def _stop(proc: subprocess.Popen[bytes], timeout_s: float) -> None:
-    """Stop ``proc``: SIGINT, then SIGTERM, then SIGKILL, each given ``timeout_s``."""
-    for stop in (lambda: proc.send_signal(signal.SIGINT), proc.terminate, proc.kill):
-        if proc.poll() is not None:
-            return
-        stop()
-        try:
-            proc.wait(timeout=timeout_s)
-            return
-        except subprocess.TimeoutExpired:
-            continue
-        except KeyboardInterrupt:  # a second Ctrl-C: escalate at once
-            continue
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 def _list(args: argparse.Namespace) -> int:
