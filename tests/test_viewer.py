@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import signal
 import subprocess
@@ -216,13 +217,17 @@ def test_open_web_run_serves_the_episode_and_stops_on_ctrl_c(run_dir) -> None:
     web, grpc = _free_port(), _free_port()
     argv = ["open", "--web", "--run", episode, str(out.parent)]
     argv += ["--web-port", str(web), "--grpc-port", str(grpc)]
+    # Started as a background job of a script would be (`cmd &`): SIGINT ignored, which
+    # the viewer would inherit; the CLI must still stop it at the first SIGINT.
     proc = subprocess.Popen(
         [sys.executable, "-m", "taec.recording", *argv],
         cwd=REPO,
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
     )
+    viewer: list[int] = []
     try:
         assert proc.stdout is not None
         line = proc.stdout.readline()
@@ -235,7 +240,10 @@ def test_open_web_run_serves_the_episode_and_stops_on_ctrl_c(run_dir) -> None:
         viewer = _children(proc.pid)
         assert viewer  # the launcher, and the binary below it
         proc.send_signal(signal.SIGINT)  # to the CLI only: it must stop the viewer itself
-        assert proc.wait(timeout=10) == 0
+        start = time.monotonic()
+        assert proc.wait(timeout=60) == 0
+        # by SIGINT, not by the SIGTERM that follows it after 10 s
+        assert time.monotonic() - start < cli.STOP_GRACE_S
         assert not _answers(f"http://127.0.0.1:{web}/")  # the viewer is gone too
         time.sleep(0.5)
         assert not [pid for pid in viewer if _alive(pid)], "a viewer process was left"
@@ -243,6 +251,9 @@ def test_open_web_run_serves_the_episode_and_stops_on_ctrl_c(run_dir) -> None:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+        for pid in viewer:  # never leave a server behind, whatever failed
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
 
 
 def test_open_run_needs_web(run_dir, capsys) -> None:

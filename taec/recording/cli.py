@@ -56,6 +56,8 @@ WEB_PORT = 9090
 """Rerun's default web-viewer (HTTP) port."""
 GRPC_PORT = 9876
 """Rerun's default gRPC port, which the web viewer reads the recording from."""
+STOP_GRACE_S = 10.0
+"""How long :func:`stop_viewer` waits after each signal before the next, harder one [s]."""
 
 _LIST_COLUMNS = ["episode_id", "kind", "iteration", "seed", "termination", "return", "steps"]
 
@@ -174,10 +176,19 @@ def start_viewer(
     """
     out = subprocess.DEVNULL if quiet else None
     cmd = serve_command(files, web_port, grpc_port)
-    return subprocess.Popen(cmd, process_group=0, stdout=out, stderr=out)
+    return subprocess.Popen(
+        cmd, process_group=0, preexec_fn=_default_sigint, stdout=out, stderr=out
+    )
 
 
-def stop_viewer(proc: subprocess.Popen[bytes], timeout_s: float = 10.0) -> None:
+def _default_sigint() -> None:
+    """In the viewer's process, before exec: Ctrl-C's default action. A job started with
+    ``&`` by a non-interactive shell ignores SIGINT, and an ignored signal stays ignored
+    across exec, so the viewer would wait out SIGINT until :func:`stop_viewer`'s SIGTERM."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def stop_viewer(proc: subprocess.Popen[bytes], timeout_s: float = STOP_GRACE_S) -> None:
     """Stop a :func:`start_viewer` process group: SIGINT, SIGTERM, then SIGKILL, each
     given ``timeout_s``; a second Ctrl-C meanwhile escalates at once."""
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
@@ -198,7 +209,7 @@ def serve_web(
     files: Sequence[str | Path],
     web_port: int = WEB_PORT,
     grpc_port: int = GRPC_PORT,
-    stop_timeout_s: float = 10.0,
+    stop_timeout_s: float = STOP_GRACE_S,
 ) -> int:
     """Run ``rerun --serve-web`` on ``files`` until it exits, Ctrl-C or SIGTERM.
 
