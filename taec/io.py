@@ -8,17 +8,27 @@ sibling directory and swaps it in only when everything inside is complete.
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import os
 import shutil
 import tempfile
+import zipfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-__all__ = ["atomic_path", "write_json", "write_parquet", "write_csv", "staged_dir"]
+__all__ = [
+    "atomic_path",
+    "write_bytes",
+    "zip_with_fixed_times",
+    "write_json",
+    "write_parquet",
+    "write_csv",
+    "staged_dir",
+]
 
 
 def _umask() -> int:
@@ -42,6 +52,40 @@ def atomic_path(final: str | Path) -> Iterator[Path]:
         os.replace(tmp_path, final)
     finally:
         tmp_path.unlink(missing_ok=True)
+
+
+def write_bytes(data: bytes, final: str | Path) -> None:
+    """Write ``data`` to ``final``, atomically.
+
+    For serialisers that see the file they write: ``torch.save`` names an archive's
+    records after its file, so saving straight to :func:`atomic_path`'s random temporary
+    name would put that name into the bytes (a different md5 on every save). Serialise
+    into memory, then write the bytes here.
+    """
+    with atomic_path(final) as tmp:
+        tmp.write_bytes(data)
+
+
+ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)
+"""The date every entry of :func:`zip_with_fixed_times` carries (the zip format's first)."""
+
+
+def zip_with_fixed_times(data: bytes) -> bytes:
+    """Returns the zip archive ``data`` with every entry dated :data:`ZIP_EPOCH`: same
+    entries, order, bytes and compression.
+
+    SB3's ``model.save`` stamps some entries with the wall clock, so two saves of the
+    same model differ. Hand-written because :mod:`zipfile` has no reproducible mode
+    (no ``SOURCE_DATE_EPOCH``), and SB3 offers no hook for the entry dates.
+    """
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(data)) as src, zipfile.ZipFile(out, "w") as dst:
+        for info in src.infolist():
+            fixed = zipfile.ZipInfo(info.filename, date_time=ZIP_EPOCH)
+            fixed.compress_type = info.compress_type
+            fixed.external_attr = info.external_attr
+            dst.writestr(fixed, src.read(info))
+    return out.getvalue()
 
 
 def write_json(obj: Any, final: str | Path) -> None:

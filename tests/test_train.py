@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ import torch
 from rerun.chunk import RrdReader
 
 from taec.executor import run_jobs
+from taec.io import ZIP_EPOCH
 from taec.methods.episodes import episode_seed
 from taec.methods.experiment import Cell, mean_curve, place_file, run_cell
 from taec.methods.run import RunSpec, train_run
@@ -61,6 +63,10 @@ def test_same_seed_same_curve_other_seed_other_curve(tmp_path: Path, vae_path: P
     assert _deterministic(a.curve) == _deterministic(b.curve)
     assert a.metrics == b.metrics
     assert a.files["curve.csv"] != b"" and a.files["model.zip"][:2] == b"PK"
+    # the model's bytes depend on the model alone: no wall-clock dates in the archive
+    assert a.files["model.zip"] == b.files["model.zip"]
+    with zipfile.ZipFile(io.BytesIO(a.files["model.zip"])) as z:
+        assert {i.date_time for i in z.infolist()} == {ZIP_EPOCH}
     # the recordings too: the index but for .rrd sizes, MCAP bytes (issue 17; why .rrd
     # bytes cannot agree: taec.recording.verify.rrd_content)
     ia, ib = (

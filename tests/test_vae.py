@@ -83,6 +83,10 @@ def test_saved_then_loaded_decoder_gives_identical_outputs(params, tmp_path: Pat
     for a, b in zip(model.decode(z, v0), loaded.decode(z, v0), strict=True):
         assert torch.equal(a, b)
     assert loaded.config == model.config
+    # the same model gives the same bytes, wherever it is saved (issue 19: the temporary
+    # file's random name used to enter torch's archive, so every save had its own md5)
+    model.save(tmp_path / "again" / "model.pt")
+    assert (tmp_path / "again/model.pt").read_bytes() == (tmp_path / "model.pt").read_bytes()
 
 
 def test_same_seed_same_metrics(params, skills) -> None:  # type: ignore[no-untyped-def]

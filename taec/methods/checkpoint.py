@@ -20,6 +20,7 @@ is deleted), says so on stderr, and the run starts over.
 
 from __future__ import annotations
 
+import io
 import json
 import pickle
 import random
@@ -35,7 +36,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from taec.inputs import zip_damage
-from taec.io import staged_dir
+from taec.io import staged_dir, zip_with_fixed_times
 
 __all__ = [
     "RunState",
@@ -86,10 +87,25 @@ def _buffer_arrays(model: BaseAlgorithm) -> dict[str, np.ndarray]:
     return out
 
 
+WALL_CLOCK_ATTRIBUTES = ("start_time", "ep_info_buffer")
+"""What SB3 would save of the wall clock: the time ``learn`` began, and the recent
+episodes' logging stats, with their times. Neither is needed to resume (``learn`` sets
+both anew); both would make equal models save to different bytes."""
+
+
+def model_zip_bytes(model: BaseAlgorithm) -> bytes:
+    """SB3's ``model.save`` archive of ``model``, as bytes that depend on the model alone:
+    without :data:`WALL_CLOCK_ATTRIBUTES`, its entries' dates fixed
+    (:func:`taec.io.zip_with_fixed_times`)."""
+    buf = io.BytesIO()
+    model.save(buf, exclude=list(WALL_CLOCK_ATTRIBUTES))
+    return zip_with_fixed_times(buf.getvalue())
+
+
 def save_checkpoint(directory: Path, model: BaseAlgorithm, state: RunState) -> None:
     """Write a checkpoint of ``model`` and ``state`` to ``directory``, atomically."""
     with staged_dir(directory) as tmp:
-        model.save(tmp / "model.zip")
+        (tmp / "model.zip").write_bytes(model_zip_bytes(model))
         arrays = _buffer_arrays(model)
         if arrays:
             (tmp / "buffer").mkdir()

@@ -24,7 +24,6 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -43,6 +42,7 @@ from taec.methods.agents import Agent, make_agent, method_env
 from taec.methods.callbacks import EvalEveryIterations
 from taec.methods.checkpoint import (
     RunState,
+    model_zip_bytes,
     restore_buffer,
     restore_rng,
     resumable_state,
@@ -302,11 +302,8 @@ def _files(agent: Agent, curve: list[dict[str, Any]], metrics: dict[str, Any]) -
     """The run's artefacts as bytes: curve.csv, metrics.json, model.zip."""
     buf = io.StringIO()
     pd.DataFrame(curve, columns=list(CURVE_COLUMNS)).to_csv(buf, index=False)
-    with tempfile.TemporaryDirectory() as d:
-        agent.model.save(Path(d) / "model.zip")
-        model = (Path(d) / "model.zip").read_bytes()
     return {
         "curve.csv": buf.getvalue().encode(),
         "metrics.json": (json.dumps(metrics, indent=2, sort_keys=True) + "\n").encode(),
-        "model.zip": model,
+        "model.zip": model_zip_bytes(agent.model),
     }

@@ -15,6 +15,7 @@ feed a z embedding at every step and condition (h0, c0) on v0; both help at no c
 
 from __future__ import annotations
 
+import io
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from taec.io import atomic_path
+from taec.io import write_bytes
 from taec.kinematics import Bicycle, feasible_accel_bounds, step_torch
 from taec.params import Params, VaeLossWeights
 
@@ -219,8 +220,9 @@ class SkillVAE(nn.Module):
 
     def save(self, path: str | Path) -> None:
         """Write weights and config to ``path`` atomically."""
-        with atomic_path(path) as tmp:
-            torch.save({"config": self.config.to_dict(), "state_dict": self.state_dict()}, tmp)
+        buf = io.BytesIO()  # not the temp file: its random name would enter the archive
+        torch.save({"config": self.config.to_dict(), "state_dict": self.state_dict()}, buf)
+        write_bytes(buf.getvalue(), path)
 
     @classmethod
     def load(cls, path: str | Path, device: str | torch.device = "cpu") -> SkillVAE:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import random
 import time
@@ -14,7 +15,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from taec.io import atomic_path
+from taec.io import write_bytes
 from taec.params import VaeParams
 from taec.skills.library import Skills
 from taec.vae.model import SkillVAE, VaeConfig, reconstruction_errors, vae_loss
@@ -158,21 +159,22 @@ def train_vae(
         bar.update()
         done = epoch + 1
         if checkpoint is not None and (done % vp.checkpoint_every == 0 or done == vp.epochs):
-            with atomic_path(checkpoint) as tmp:
-                torch.save(
-                    {
-                        "fingerprint": fp,
-                        "model": model.state_dict(),
-                        "optimizer": opt.state_dict(),
-                        "scheduler": sched.state_dict(),
-                        "generator": gen.get_state(),
-                        "torch_rng": torch.get_rng_state(),
-                        "curves": curves,
-                        "epoch": done,
-                        "elapsed_s": time.perf_counter() - t0,
-                    },
-                    tmp,
-                )
+            buf = io.BytesIO()  # see taec.io.write_bytes
+            torch.save(
+                {
+                    "fingerprint": fp,
+                    "model": model.state_dict(),
+                    "optimizer": opt.state_dict(),
+                    "scheduler": sched.state_dict(),
+                    "generator": gen.get_state(),
+                    "torch_rng": torch.get_rng_state(),
+                    "curves": curves,
+                    "epoch": done,
+                    "elapsed_s": time.perf_counter() - t0,
+                },
+                buf,
+            )
+            write_bytes(buf.getvalue(), checkpoint)
     bar.close()
     metrics: dict[str, Any] = dict(reconstruction_errors(model, val))
     metrics.update(
