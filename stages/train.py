@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 import sys
 
+from taec.executor import ClusterUnreachable
 from taec.inputs import InputError, check_zip_input, exit_on_input_error
 from taec.layout import DataLayout, stage_parser
 from taec.methods.experiment import Cell, run_cell
@@ -57,7 +58,11 @@ def main(argv: list[str] | None = None) -> int:
             check_zip_input(cell.vae_path, f"dvc repro vae@{t}-{z}")
         except InputError as e:
             return exit_on_input_error(e)
-    run_cell(cell, params, address=os.environ.get("RAY_ADDRESS", "local"))
+    try:
+        run_cell(cell, params, address=os.environ.get("RAY_ADDRESS", "local"))
+    except ClusterUnreachable as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     return 0
 
 

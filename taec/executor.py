@@ -8,20 +8,54 @@
   filesystem; a training run's large recordings come back as paths
   (:class:`taec.methods.run.RunResult`), never as GBs through the object store. On a
   cluster the ``taec`` package must be installed on the workers (or shipped with
-  ``runtime_env``).
+  ``runtime_env``). A named address where nothing answers fails at once
+  (:class:`ClusterUnreachable`), where Ray itself would retry forever.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import socket
 from collections.abc import Callable, Sequence
 from typing import Any, Literal, TypeVar
 
-__all__ = ["run_jobs"]
+__all__ = ["run_jobs", "check_reachable", "ClusterUnreachable"]
 
 J = TypeVar("J")
 R = TypeVar("R")
+
+
+RAY_DEFAULT_PORT = 6379
+"""The GCS port of an address given without one."""
+
+
+class ClusterUnreachable(RuntimeError):
+    """Nothing accepts a connection at the Ray address that was named."""
+
+
+def check_reachable(address: str, timeout_s: float = 10.0) -> None:
+    """Raise :class:`ClusterUnreachable` unless something accepts a TCP connection at
+    ``address`` (``host:port``, ``ray://host:port`` or ``host``) within ``timeout_s`` [s].
+
+    ``"local"`` and ``"auto"`` are not checked (Ray resolves them on this machine). A
+    connection proves only that something listens: it is a guard against a mistyped or
+    stale address, for which ``ray.init`` would print a warning every 40 s and never
+    return, so that ``dvc repro`` stalls.
+    """
+    if address in ("local", "auto"):
+        return
+    hostport = address.split("://", 1)[-1].rstrip("/")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit():
+        host, port = hostport, str(RAY_DEFAULT_PORT)
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as e:
+        raise ClusterUnreachable(
+            f"RAY_ADDRESS={address!r}: no Ray cluster answers at {host}:{port} ({e});"
+            " unset RAY_ADDRESS to run on this machine"
+        ) from e
 
 
 def run_jobs(
@@ -36,7 +70,8 @@ def run_jobs(
     """``[fn(job, *args) for job in jobs]``, run by ``executor``; results in job order.
 
     ``on_result`` is called with each result as soon as it is back (in completion order
-    under Ray), e.g. to log progress. Raises the first job's exception, if any.
+    under Ray), e.g. to log progress. Raises the first job's exception, if any, and
+    :class:`ClusterUnreachable` for a named ``address`` where nothing answers.
     """
     if executor == "sequential":
         out = []
@@ -70,6 +105,7 @@ def _run_ray(
                 logging_level=logging.WARNING,
             )
         else:
+            check_reachable(address)
             ray.init(address=address, logging_level=logging.WARNING)
     try:
         # max_calls=1: a fresh worker process per job (highway-env keeps process-wide

@@ -6,6 +6,7 @@ import io
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -18,7 +19,7 @@ import pytest
 import torch
 from rerun.chunk import RrdReader
 
-from taec.executor import run_jobs
+from taec.executor import ClusterUnreachable, check_reachable, run_jobs
 from taec.io import ZIP_EPOCH
 from taec.methods.episodes import episode_seed
 from taec.methods.experiment import Cell, mean_curve, place_file, run_cell
@@ -323,3 +324,38 @@ def test_an_inexact_resume_names_training_episodes_by_their_seeds(
     assert (train["episode_index"] % every == 0).all()
     for n, seed in zip(train["episode_index"], train["episode_seed"], strict=True):
         assert seed == episode_seed(0, 0, int(n)), (n, seed)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_a_ray_address_where_nothing_answers_fails_at_once(tmp_path: Path, vae_path: Path) -> None:
+    port = _free_port()
+    for address in (f"127.0.0.1:{port}", f"ray://127.0.0.1:{port}"):
+        with pytest.raises(ClusterUnreachable, match=f"127.0.0.1:{port}"):
+            check_reachable(address, timeout_s=2.0)
+    with socket.socket() as s:  # something listening passes
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        check_reachable(f"127.0.0.1:{s.getsockname()[1]}", timeout_s=2.0)
+    # the stage: a one-line error naming the address, exit 2, nothing written (Ray alone
+    # would warn every 40 s and never return)
+    params, data = _stage_setup(tmp_path, vae_path, executor="ray")
+    env = dict(os.environ, PYTHONPATH=str(REPO), RAY_ADDRESS=f"127.0.0.1:{port}")
+    args = ["stages/train.py", "--scenario", "roundabout", "--method", "taec"]
+    start = time.monotonic()
+    r = subprocess.run(
+        [sys.executable, *args, "--params", str(params), "--data", str(data)],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 2 and time.monotonic() - start < 60
+    errors = [line for line in r.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and f"RAY_ADDRESS='127.0.0.1:{port}'" in errors[0], r.stderr
+    assert not (data / "runs").exists()
