@@ -156,7 +156,8 @@ train:
   eval_episodes: 20      # authors: 20
   n_envs: 20             # parallel training envs per run (authors: 20)
   checkpoint_every: 5000 # model + replay buffer + RNG + curve; a killed run resumes here
-  executor: ray          # ray: the seeds of a cell in parallel (RAY_ADDRESS: a cluster)
+  executor: local        # local: the seeds of a cell in parallel, spawned processes, no ports
+                         # (ray: Ray tasks; a set RAY_ADDRESS always runs on that cluster)
   cpus_per_run: 1        # cores (Ray resources, torch threads) per seed
   device: auto           # auto: CUDA when present
 

@@ -1,6 +1,9 @@
 """Run independent jobs (the seeds of one experiment cell) locally or on a Ray cluster.
 
 * ``sequential``: one after another in this process (debugging, profiling).
+* ``local``: in parallel, one fresh spawned process per job (``concurrent.futures``),
+  at most one per core. It opens no listening socket: jobs and results travel through
+  pipes. The default.
 * ``ray``: one Ray task per job. With ``address="local"`` Ray starts a private
   single-machine cluster on this machine's cores, bound to 127.0.0.1, and stops it
   afterwards; any other address (e.g. from ``RAY_ADDRESS``, read by the stage, not here)
@@ -15,9 +18,11 @@
 from __future__ import annotations
 
 import logging
+import multiprocessing
 import os
 import socket
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from typing import Any, Literal, TypeVar
 
 __all__ = ["run_jobs", "check_reachable", "ClusterUnreachable"]
@@ -62,7 +67,7 @@ def run_jobs(
     fn: Callable[..., R],
     jobs: Sequence[J],
     *args: Any,
-    executor: Literal["ray", "sequential"] = "ray",
+    executor: Literal["local", "ray", "sequential"] = "local",
     cpus_per_job: int = 1,
     address: str = "local",
     on_result: Callable[[R], None] | None = None,
@@ -80,7 +85,33 @@ def run_jobs(
             if on_result is not None:
                 on_result(out[-1])
         return out
+    if executor == "local":
+        return _run_local(fn, jobs, args, cpus_per_job, on_result)
     return _run_ray(fn, jobs, args, cpus_per_job, address, on_result)
+
+
+def _run_local(
+    fn: Callable[..., R],
+    jobs: Sequence[J],
+    args: tuple[Any, ...],
+    cpus_per_job: int,
+    on_result: Callable[[R], None] | None,
+) -> list[R]:
+    """The jobs in parallel on this machine: spawned processes, one per job
+    (``max_tasks_per_child=1``, as Ray's ``max_calls=1``: highway-env keeps process-wide
+    state per scenario), as many at once as the cores hold ``cpus_per_job`` each."""
+    workers = max(1, min(len(jobs), (os.cpu_count() or 1) // cpus_per_job))
+    ctx = multiprocessing.get_context("spawn")  # no fork of a process holding torch threads
+    results: list[Any] = [None] * len(jobs)
+    with ProcessPoolExecutor(workers, mp_context=ctx, max_tasks_per_child=1) as pool:
+        futures: dict[Future[R], int] = {
+            pool.submit(fn, job, *args): i for i, job in enumerate(jobs)
+        }
+        for future in as_completed(futures):
+            results[futures[future]] = future.result()
+            if on_result is not None:
+                on_result(results[futures[future]])
+    return results
 
 
 def _run_ray(

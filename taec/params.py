@@ -623,8 +623,11 @@ class TrainParams(_FloatsAccepted):
     """Parallel training envs of a run (SB3 DummyVecEnv, one process; authors: 20)."""
     checkpoint_every: int = Field(5000, ge=1)
     """Iterations between checkpoints (model, replay buffer, RNG, curve)."""
-    executor: Literal["ray", "sequential"] = "ray"
-    """``ray``: the seeds of a cell run in parallel; ``sequential``: one after another."""
+    executor: Literal["local", "ray", "sequential"] = "local"
+    """``local``: the seeds of a cell run in parallel in spawned processes on this
+    machine, opening no port; ``ray``: as Ray tasks (a private cluster, or the one
+    ``RAY_ADDRESS`` names; a named ``RAY_ADDRESS`` always means Ray); ``sequential``:
+    one after another in the stage's process."""
     cpus_per_run: int = Field(1, ge=1)
     """CPU cores (Ray resources and torch threads) per run."""
     device: Literal["auto", "cpu", "cuda"] = "auto"

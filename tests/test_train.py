@@ -124,10 +124,47 @@ def test_executors_return_results_in_job_order() -> None:
     seen: list[int] = []
     out = run_jobs(_sleep_then, [0.0, 0.0], 3, executor="sequential", on_result=seen.append)
     assert out == [9, 9] and seen == [9, 9]
+    seen.clear()  # the slow first job ends last: results still in job order
+    assert run_jobs(_sleep_then, [1.0, 0.0], 2, executor="local", on_result=seen.append) == [4, 4]
 
 
-def test_ray_fans_out_two_seeds_like_sequential_runs(tmp_path: Path, vae_path: Path) -> None:
-    ray_params = _params(seeds=[0, 1], executor="ray")
+def _listening_sockets(open_one: bool) -> int:
+    """How many listening TCP sockets this process holds (Linux /proc), after opening
+    one itself when ``open_one``."""
+    server = socket.socket() if open_one else None
+    if server is not None:
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+    mine = set()
+    for fd in Path("/proc/self/fd").iterdir():
+        try:
+            target = os.readlink(fd)
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            mine.add(target[8:-1])
+    listening = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        for line in Path(table).read_text().splitlines()[1:]:
+            cols = line.split()
+            if cols[3] == "0A":  # TCP_LISTEN
+                listening.add(cols[9])
+    if server is not None:
+        server.close()
+    return len(mine & listening)
+
+
+def test_the_local_executor_opens_no_listening_socket() -> None:
+    # issue 19: Ray's private cluster listened on every interface; local workers do not
+    # (the second job opens one itself, which the count must see)
+    assert run_jobs(_listening_sockets, [False, True], executor="local") == [0, 1]
+
+
+@pytest.mark.parametrize("executor", ["local", "ray"])
+def test_executors_fan_out_two_seeds_like_sequential_runs(
+    executor: str, tmp_path: Path, vae_path: Path
+) -> None:
+    ray_params = _params(seeds=[0, 1], executor=executor)
     cell = Cell(
         "highway",
         "taec",
@@ -151,7 +188,7 @@ def test_ray_fans_out_two_seeds_like_sequential_runs(tmp_path: Path, vae_path: P
         }
         # the recordings came back from the worker as bytes and all read back
         assert cli.main(["verify", str(d)]) == 0
-    # A Ray worker trains exactly what this process trains for the same seed.
+    # A worker process trains exactly what this process trains for the same seed.
     local = train_run(_spec(tmp_path / "local", vae_path, seed=1), _params(), progress=False)
     assert _deterministic(results[1].curve) == _deterministic(local.curve)
     summary = json.loads((tmp_path / "summary" / "metrics.json").read_text())

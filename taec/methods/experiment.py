@@ -138,13 +138,18 @@ def place_file(src: bytes | Path, dest: Path) -> None:
 
 
 def run_cell(cell: Cell, params: Params, address: str = "local") -> list[RunResult]:
-    """Train every seed of ``cell``, write its outputs; return the results in seed order."""
+    """Train every seed of ``cell``, write its outputs; return the results in seed order.
+
+    ``address``: ``"local"``, or a Ray cluster's (``RAY_ADDRESS``), which runs the seeds
+    there whatever ``train.executor`` says.
+    """
     specs = cell.specs()
+    named_cluster = address != "local"  # RAY_ADDRESS: that cluster, whatever the params say
     results = run_jobs(
         train_run,
         specs,
         params,
-        executor=params.train.executor,
+        executor="ray" if named_cluster else params.train.executor,
         cpus_per_job=params.train.cpus_per_run,
         address=address,
         on_result=lambda r: print(
