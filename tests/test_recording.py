@@ -211,3 +211,44 @@ def test_two_writes_of_an_episode_agree_in_content(recorded, tmp_path: Path) -> 
     ca, cb = rrd_content(a / fa["rrd"][0]), rrd_content(b / fb["rrd"][0])
     assert ca == cb and len(ca) > 10
     assert not any("log_time" in cols or "log_tick" in cols for _, cols in ca)
+
+
+def _reads_without_crcs(path: Path) -> bool:
+    """Whether the mcap library reads and decodes every message of ``path`` when it does
+    not check CRCs (what a flipped byte the CRC alone can reveal looks like)."""
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f, validate_crcs=False, decoder_factories=[DecoderFactory()])
+            for schema, _, _, _ in reader.iter_decoded_messages():
+                if schema is None:
+                    return False
+    except Exception:
+        return False
+    return True
+
+
+def test_a_flipped_byte_inside_a_chunk_is_detected(recorded, tmp_path: Path) -> None:
+    # issue 20, planted bug 4 (reading without CRC validation): find a byte in the
+    # chunk records whose flip every reader that skips CRCs accepts, and require the error
+    from mcap.reader import make_reader
+
+    out, logs = recorded
+    src = out / f"{logs[0].episode_id}.mcap"
+    data = src.read_bytes()
+    with open(src, "rb") as f:
+        chunks = [c for c in make_reader(f).get_summary().chunk_indexes]  # type: ignore[union-attr]
+    start = chunks[len(chunks) // 2].chunk_start_offset
+    bad = tmp_path / "flipped.mcap"
+    for pos in range(start + 64, start + 4096, 7):
+        flipped = bytearray(data)
+        flipped[pos] ^= 0x01
+        bad.write_bytes(bytes(flipped))
+        if _reads_without_crcs(bad):
+            break
+    else:
+        pytest.fail("no byte in the chunk flips silently: nothing here for the CRC to catch")
+    with pytest.raises(RecordingError, match="unreadable MCAP"):
+        read_mcap(bad)

@@ -91,6 +91,53 @@ def test_skill_stops_when_the_episode_ends_inside_it() -> None:
     e.close()
 
 
+def _ends(ending: str) -> Params:
+    """Params under which a held action ends a highway episode by ``ending`` within 2 s."""
+    p = _params(duration_s=0.5 if ending == "timeout" else 30.0)
+    if ending == "success":  # 15 m ahead: reached in the second skill at 10 m/s
+        hw = p.scenarios.highway.model_copy(update={"route_length_m": 15.0})
+        p = p.model_copy(update={"scenarios": p.scenarios.model_copy(update={"highway": hw})})
+    return p
+
+
+@pytest.mark.parametrize(
+    ("ending", "action"),
+    [("timeout", [0.0, 0.0]), ("off_road", [0.0, 1.0]), ("success", [0.0, 0.0])],
+)
+def test_a_skill_that_ends_the_episode_returns_its_terminal_value(
+    ending: str, action: list[float]
+) -> None:
+    # issue 20, planted bug 1: the terminal step's reward (the termination value alone,
+    # terminal_replaces_step) must be in the skill's summed reward
+    p = _ends(ending)
+    e = make_scenario("highway", p)
+    w, rec = ActionRepeatWrapper(e, 10), _Recorder(e)
+    w.reset(seed=0)
+    for _ in range(20):
+        rec.rewards.clear()
+        _, r, term, trunc, info = w.step(np.array(action, dtype=np.float32))
+        assert r == pytest.approx(sum(rec.rewards)) and info["skill_steps"] == len(rec.rewards)
+        if term or trunc:
+            break
+    e.close()
+    assert info["termination"] == ending
+    assert rec.rewards[-1] == getattr(p.reward, ending)
+    assert info["skill_reward_terms"]["termination"] == getattr(p.reward, ending)
+
+
+def test_driving_straight_earns_c1_v_dt_per_step(env) -> None:  # type: ignore[no-untyped-def]
+    # issue 20, planted bug 2: the driving term is c1 * (progress this step), which on an
+    # empty straight road at constant speed is c1 * v * dt (geometry, not the reward code)
+    p = _params()
+    env.reset(seed=0)
+    v, dt = float(env.ego.speed), p.vehicle.dt_s
+    assert v == pytest.approx(p.scenarios.highway.ego_speed_mps)
+    for _ in range(30):
+        *_, info = env.step(np.zeros(2, dtype=np.float32))
+        assert env.ego.speed == pytest.approx(v)
+        assert info["reward_terms"]["driving"] == pytest.approx(p.reward.driving * v * dt, rel=1e-3)
+
+
 def test_flat_taec_runs_one_control_and_repeat_holds_t(env) -> None:  # type: ignore[no-untyped-def]
     flat = LatentSkillWrapper(env, _vae(_params()), latent_box=2.0, execute_steps=1)
     flat.reset(seed=0)
