@@ -13,8 +13,11 @@ from taec.kinematics import Bicycle, feasible_accel_bounds, rollout_np, rollout_
 V_MAX = 15.0
 
 
-def _drive_highway_env(seed: int, steps: int = 100) -> tuple[np.ndarray, np.ndarray]:
-    """Random ContinuousAction controls in highway-v0 with no traffic.
+def _drive_highway_env(
+    seed: int, steps: int = 100, brake: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Random ContinuousAction controls in highway-v0 with no traffic (``brake``: full
+    braking, straight on, instead).
 
     Returns the ego states ``(steps + 1, 4)`` and the physical controls ``(steps, 2)``.
     """
@@ -36,6 +39,8 @@ def _drive_highway_env(seed: int, steps: int = 100) -> tuple[np.ndarray, np.ndar
     for _ in range(steps):
         act = rng.uniform(-1.0, 1.0, size=2)
         act[1] *= 0.3  # keep the car roughly on the road
+        if brake:
+            act = np.array([-1.0, 0.0])
         env.step(act)
         controls.append([act[0] * 5.0, act[1] * np.pi / 4])
         states.append([*ego.position, ego.heading, ego.speed])
@@ -60,6 +65,17 @@ def test_numpy_and_torch_match_highway_env(seed: int) -> None:
     )[0].numpy()
     assert np.max(np.abs(t[:, :2] - ref[:, :2])) < 1e-5
     assert np.max(np.abs(t[:, 2] - ref[:, 2])) < 1e-6
+
+
+def test_braking_to_a_stop_matches_highway_env() -> None:
+    # issue 20, planted bug 5: the lower speed clip. Full braking from the spawn speed
+    # for 8 s: the stock vehicle stops within 5 s and then stays within one step's
+    # braking of zero (highway-env clips by limiting the acceleration, as we do).
+    ref, u = _drive_highway_env(0, steps=80, brake=True)
+    assert ref[0, 3] > 20.0 and ref[-1, 3] > -0.51 and np.min(ref[:, 3]) > -0.51
+    ours = rollout_np(ref[None, 0], u[None], Bicycle(speed_max_mps=V_MAX))[0]
+    np.testing.assert_allclose(ours[:, 3], ref[:, 3], atol=1e-9)
+    np.testing.assert_allclose(ours[:, :2], ref[:, :2], atol=1e-6)
 
 
 def test_known_motion_straight_and_circle() -> None:

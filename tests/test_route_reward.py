@@ -87,6 +87,12 @@ def test_reward_terms_on_known_signals() -> None:
     assert t["low_speed"] == pytest.approx(-0.04)
     assert t["heading"] == pytest.approx(-0.03)
     assert t["jerk"] == pytest.approx(0.03 - 0.6 * math.tanh(1.0))
+    # issue 20, planted bug 6: the lateral factor is clipped to [0, 1]. Two lane widths
+    # off (8 m on a 4 m lane, factor 1 - 0.5 * 2 = 0) and beyond, progress earns nothing,
+    # never a penalty; on the route, a step backwards (negative progress) costs.
+    for lateral in (8.0, 10.0, -30.0):
+        assert reward_terms(_sig(lateral_offset_m=lateral), w)["driving"] == 0.0
+    assert reward_terms(_sig(progress_delta_m=-1.0), w)["driving"] == pytest.approx(-0.2)
 
 
 @pytest.mark.parametrize(
