@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import torch
@@ -152,9 +150,21 @@ def test_flat_taec_runs_one_control_and_repeat_holds_t(env) -> None:  # type: ig
 
 
 def test_latent_action_space(env) -> None:  # type: ignore[no-untyped-def]
-    w = LatentSkillWrapper(env, _vae(_params()), latent_box=2.0)
+    # SAC's action box [-1, 1]^5 is the latent box scaled down: action a decodes as
+    # z = latent_box * a, and actions beyond the box as its edge
+    vae = _vae(_params())
+    w = LatentSkillWrapper(env, vae, latent_box=2.0)
     assert w.action_space.shape == (5,)
-    assert Path(REPO).exists()
+    np.testing.assert_array_equal(w.action_space.low, -np.ones(5, dtype=np.float32))
+    np.testing.assert_array_equal(w.action_space.high, np.ones(5, dtype=np.float32))
+    env.reset(seed=0)
+    a = np.array([0.5, -0.25, 1.0, 0.0, -1.0])
+    v0 = torch.tensor([float(env.ego.speed)])
+    want, _ = vae.decode(torch.tensor(2.0 * a, dtype=torch.float32)[None], v0)
+    np.testing.assert_allclose(w.decode(a)[0], want[0].numpy(), atol=1e-6)
+    beyond = np.array([0.5, -0.25, 3.0, 0.0, -7.0])
+    np.testing.assert_allclose(w.decode(beyond)[0], w.decode(a)[0], atol=1e-6)
+    assert not np.allclose(w.decode(a)[0], w.decode(np.zeros(5))[0])
 
 
 def test_evaluation_rates_on_known_policies(env) -> None:  # type: ignore[no-untyped-def]
