@@ -108,9 +108,9 @@ def _run_local(
             pool.submit(fn, job, *args): i for i, job in enumerate(jobs)
         }
         for future in as_completed(futures):
-            results[futures[future]] = future.result()
+            result = results[futures[future]] = future.result()
             if on_result is not None:
-                on_result(results[futures[future]])
+                on_result(result)
     return results
 
 

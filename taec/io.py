@@ -23,6 +23,7 @@ import pandas as pd
 __all__ = [
     "atomic_path",
     "write_bytes",
+    "write_torch",
     "zip_with_fixed_times",
     "write_json",
     "write_parquet",
@@ -64,6 +65,15 @@ def write_bytes(data: bytes, final: str | Path) -> None:
     """
     with atomic_path(final) as tmp:
         tmp.write_bytes(data)
+
+
+def write_torch(obj: Any, final: str | Path) -> None:
+    """``torch.save(obj)`` to ``final``, atomically, through memory (:func:`write_bytes`)."""
+    import torch  # here: most users of this module never save a torch object
+
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    write_bytes(buf.getvalue(), final)
 
 
 ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)

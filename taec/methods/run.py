@@ -54,8 +54,7 @@ from taec.params import Params
 from taec.recording.session import RunRecordings
 from taec.vae.model import SkillVAE
 
-__all__ = ["RunSpec", "RunResult", "EvalEveryIterations", "train_run", "INLINE_RECORDINGS_BYTES"]
-# EvalEveryIterations lives in taec.methods.callbacks; it is re-exported here for callers.
+__all__ = ["RunSpec", "RunResult", "train_run", "INLINE_RECORDINGS_BYTES"]
 
 INLINE_RECORDINGS_BYTES = 64 * 1024**2
 """Recordings up to this size come back with a run's result as bytes (no shared storage
@@ -200,7 +199,7 @@ def _replay_from(agent: Agent, state: RunState, recordings: RunRecordings | None
     """Put a resumed run where its checkpoint was, as a training episode began: the same
     episode index per env (hence the same seeds), the recorder's episode name, and the
     env reset into that episode, before the RNG states are restored."""
-    venv = agent.model.get_env()
+    venv = agent.model.get_env()  # SB3's view of the env (it may wrap agent.env)
     assert venv is not None
     _set_next_episodes(venv, state.episodes)
     if recordings is not None and state.train_episode is not None:

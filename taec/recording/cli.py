@@ -95,11 +95,16 @@ def open_command(row: pd.Series, web: bool = False, foxglove: bool = False) -> s
             f"# open in Foxglove (app or https://app.foxglove.dev): {shlex.quote(str(mcap))}"
             f"  (layout: {FOXGLOVE_LAYOUT})"
         )
-    files = shlex.quote(str(Path(row["dir"]) / row["rrd"]))
-    blueprint = Path(row["dir"]) / BLUEPRINT_NAME
-    if row["kind"] == "train" and blueprint.exists():  # its file carries no blueprint
-        files += " " + shlex.quote(str(blueprint))
+    files = " ".join(shlex.quote(str(p)) for p in _recorded_files(row))
     return f"rerun --serve-web --bind 127.0.0.1 {files}" if web else f"rerun {files}"
+
+
+def _recorded_files(row: pd.Series) -> list[Path]:
+    """``row``'s ``.rrd``, and for a training episode (its file carries no blueprint) the
+    run's ``taec.rbl`` where it exists."""
+    rrd = Path(row["dir"]) / row["rrd"]
+    blueprint = Path(row["dir"]) / BLUEPRINT_NAME
+    return [rrd, blueprint] if row["kind"] == "train" and blueprint.exists() else [rrd]
 
 
 def _has_current_blueprint(rrd: Path) -> bool:
@@ -119,10 +124,9 @@ def _episode_files(row: pd.Series, scratch: Path) -> list[Path]:
     no blueprint); an evaluation or preview file as it is when it embeds the current
     blueprint, else a copy re-saved under ``scratch`` with it (and the BEV composite).
     """
-    rrd = Path(row["dir"]) / row["rrd"]
-    run_blueprint = Path(row["dir"]) / BLUEPRINT_NAME
     if row["kind"] == "train":
-        return [rrd, run_blueprint] if run_blueprint.exists() else [rrd]
+        return _recorded_files(row)
+    rrd = Path(row["dir"]) / row["rrd"]
     if _has_current_blueprint(rrd):
         return [rrd]
     resaved = scratch / rrd.name

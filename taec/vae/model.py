@@ -15,7 +15,6 @@ feed a z embedding at every step and condition (h0, c0) on v0; both help at no c
 
 from __future__ import annotations
 
-import io
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -23,7 +22,7 @@ from typing import Any
 import torch
 from torch import nn
 
-from taec.io import write_bytes
+from taec.io import write_torch
 from taec.kinematics import Bicycle, feasible_accel_bounds, step_torch
 from taec.params import Params, VaeLossWeights
 
@@ -220,9 +219,7 @@ class SkillVAE(nn.Module):
 
     def save(self, path: str | Path) -> None:
         """Write weights and config to ``path`` atomically."""
-        buf = io.BytesIO()  # not the temp file: its random name would enter the archive
-        torch.save({"config": self.config.to_dict(), "state_dict": self.state_dict()}, buf)
-        write_bytes(buf.getvalue(), path)
+        write_torch({"config": self.config.to_dict(), "state_dict": self.state_dict()}, path)
 
     @classmethod
     def load(cls, path: str | Path, device: str | torch.device = "cpu") -> SkillVAE:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import random
 import time
@@ -15,7 +14,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from taec.io import write_bytes
+from taec.io import write_torch
 from taec.params import VaeParams
 from taec.skills.library import Skills
 from taec.vae.model import SkillVAE, VaeConfig, reconstruction_errors, vae_loss
@@ -159,8 +158,7 @@ def train_vae(
         bar.update()
         done = epoch + 1
         if checkpoint is not None and (done % vp.checkpoint_every == 0 or done == vp.epochs):
-            buf = io.BytesIO()  # see taec.io.write_bytes
-            torch.save(
+            write_torch(
                 {
                     "fingerprint": fp,
                     "model": model.state_dict(),
@@ -172,9 +170,8 @@ def train_vae(
                     "epoch": done,
                     "elapsed_s": time.perf_counter() - t0,
                 },
-                buf,
+                checkpoint,
             )
-            write_bytes(buf.getvalue(), checkpoint)
     bar.close()
     metrics: dict[str, Any] = dict(reconstruction_errors(model, val))
     metrics.update(
