@@ -33,7 +33,9 @@ speed_profile:
   # hard braking / accelerating for a whole second). null / null: the paper's one cubic.
   settle_times_s: [1.0, 2.0, 4.0]   # the cubic reaches v_end here, then holds it [s]
   ramp_accels_mps2: [-5.0, -4.0, -3.0, -2.0, 2.0, 3.0, 4.0, 5.0]  # v0 + a t, held at v_end
+  ramp_delays_s: [0.0, 2.0]  # a ramp holds v0 until then: slow into a turn, then out of it [s]
   min_path_fraction: 0.5  # a trajectory drives at least half of its path
+  past_path_end: continue_straight  # a profile longer than its path goes on straight; drop: no pair
 
 # Slicing (window T, stride max(1, T/2)) and the 5-D lookup-table filter.
 library:

@@ -217,12 +217,20 @@ class SpeedProfileParams(_FloatsAccepted):
     of extra ramp profiles v0 + a t held at v_end (:func:`taec.skills.speed_profile.ramp_grid`),
     a documented deviation from the paper's cubics. null: cubics only."""
 
+    ramp_delays_s: list[float] | None = Field(None, min_length=1)
+    """Start times of the ramps [s], each in [0, horizon_s): a ramp holds v0 until then
+    (a slow turn, then hard acceleration out of it). null: [0], ramps from the start."""
+
     def settle_times(self) -> list[float]:
         """The settle times [s]: ``settle_times_s`` or ``[horizon_s]``."""
         return list(self.settle_times_s) if self.settle_times_s else [self.horizon_s]
 
     min_path_fraction: float = Field(0.5, ge=0.0, le=1.0)
     """A trajectory must traverse at least this fraction of its path's length."""
+    past_path_end: Literal["drop", "continue_straight"] = "drop"
+    """A profile that drives farther than its path in ``horizon_s``: ``drop`` the pair
+    (the paper's rule), or ``continue_straight`` along the end course (the path ends
+    with zero curvature; :func:`taec.skills.lattice.continue_straight`)."""
 
 
 class LibraryBins(_FloatsAccepted):
@@ -774,6 +782,13 @@ class Params(_Strict):
                     f"{a_r} must be non-zero and within ±vehicle.accel_max_mps2 ="
                     f" ±{self.vehicle.accel_max_mps2}",
                     key="speed_profile.ramp_accels_mps2",
+                )
+        for d in self.speed_profile.ramp_delays_s or []:
+            if not 0.0 <= d < self.speed_profile.horizon_s:
+                raise ParamsError(
+                    f"{d} must lie in [0, speed_profile.horizon_s ="
+                    f" {self.speed_profile.horizon_s})",
+                    key="speed_profile.ramp_delays_s",
                 )
         for name in ("v0_mps", "v_end_mps"):
             g: GridRange = getattr(self.speed_profile, name)

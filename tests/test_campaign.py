@@ -62,3 +62,24 @@ def test_campaign_refuses_to_mix_params(tmp_path: Path) -> None:
     q["vehicle"]["speed_max_mps"] = 15.0
     with pytest.raises(SystemExit, match="vehicle.speed_max_mps"):
         c._same_params_as_before(q, recorded)
+
+
+def test_a_protocol_file_beside_the_results_changes_params_and_estimates(tmp_path: Path) -> None:
+    c = _campaign()
+    base = c.campaign_params(tmp_path)  # no protocol.yaml: the campaign-10k protocol
+    assert base["methods"]["sac"]["train_freq"] == 1
+    (tmp_path / "protocol.yaml").write_text(
+        "overrides: {methods.sac.train_freq: 4}\nminutes: {taec: 99.0}\n"
+    )
+    p = Params.model_validate(c.campaign_params(tmp_path))
+    assert p.methods.sac.train_freq == 4 and p.train.iterations == 10_000
+    job = next(j for j in c.jobs(c.campaign_params(tmp_path)) if j.method == "taec")
+    assert c._minutes(job, tmp_path) == 99.0
+    assert "-S 'methods.sac.train_freq=4'" in c.flags(tmp_path)
+
+
+def test_the_train_freq_8_campaign_protocol() -> None:
+    c = _campaign()
+    p = Params.model_validate(c.campaign_params(REPO / "docs/measured/campaign-f8"))
+    assert p.methods.sac.updates_per_decision(p.train.n_envs) == 1 / 8
+    assert p.train.iterations == 10_000 and p.vehicle.speed_max_mps == 10.0

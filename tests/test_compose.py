@@ -10,9 +10,17 @@ from taec.skills.compose import generate_raw, raw_from_frame, raw_to_frame
 from tests.helpers import tiny_dict
 
 
-@pytest.fixture(scope="module")
-def raw():  # type: ignore[no-untyped-def]
-    return generate_raw(Params.model_validate(tiny_dict()), progress=False)
+def _tiny(past_path_end: str = "drop") -> Params:
+    d = tiny_dict()
+    d["speed_profile"]["past_path_end"] = past_path_end
+    return Params.model_validate(d)
+
+
+# Every consistency test below runs on both pairing rules: a trajectory continued
+# straight past its path's end must be as kinematically sound as one that is not.
+@pytest.fixture(scope="module", params=["drop", "continue_straight"])
+def raw(request):  # type: ignore[no-untyped-def]
+    return generate_raw(_tiny(request.param), progress=False)
 
 
 def test_some_trajectories_are_kept_and_counts_add_up(raw) -> None:  # type: ignore[no-untyped-def]
@@ -121,7 +129,8 @@ def test_frame_round_trip(raw) -> None:  # type: ignore[no-untyped-def]
     np.testing.assert_array_equal(back.path_id, raw.path_id)
 
 
-def test_ramps_add_constant_acceleration_trajectories_after_the_cubics(raw) -> None:  # type: ignore[no-untyped-def]
+def test_ramps_add_constant_acceleration_trajectories_after_the_cubics() -> None:
+    raw = generate_raw(_tiny(), progress=False)
     d = tiny_dict()
     d["speed_profile"]["ramp_accels_mps2"] = [-5.0, 5.0]
     ramped = generate_raw(Params.model_validate(d), progress=False)
@@ -136,3 +145,57 @@ def test_ramps_add_constant_acceleration_trajectories_after_the_cubics(raw) -> N
     hard = np.abs(np.abs(dv) - 5.0) < 1e-6
     run = max(int(np.max(np.convolve(h, np.ones(10), "valid"))) for h in hard.astype(int))
     assert run == 10
+
+
+def test_continue_straight_keeps_pairs_past_the_path_end_on_its_end_course() -> None:
+    dropped = generate_raw(_tiny("drop"), progress=False)
+    cont = generate_raw(_tiny("continue_straight"), progress=False)
+    pairs = cont.summary["pairs"]
+    assert pairs["beyond_path_end"] == 0
+    assert pairs["continued_straight"] == dropped.summary["pairs"]["beyond_path_end"] > 0
+    assert cont.n > dropped.n
+    # Pairs within their path are the same trajectories under both rules, in order.
+    length = cont.end_nodes.set_index("node_id").loc[cont.path_id, "length"].to_numpy()
+    within = cont.s[:, -1] <= length + 1e-9
+    # (to rounding: the compose chunks hold other pairs, so SIMD lanes differ by an ulp)
+    np.testing.assert_allclose(cont.x[within], dropped.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(cont.heading[within], dropped.heading, rtol=0, atol=1e-12)
+    # Past the end the centre of gravity moves on the straight line along the end course
+    # (= the end node's heading) and the slip |course - yaw| only decays.
+    node = cont.end_nodes.set_index("node_id").loc[cont.path_id]
+    past = (cont.s > length[:, None] + 1e-6) & ~within[:, None]
+    assert past.any()
+    turned = past & (np.abs(node["end_heading"].to_numpy())[:, None] > 0.1)
+    assert turned.sum() > 10
+    course_end = np.broadcast_to(node["end_heading"].to_numpy()[:, None], cont.x.shape)
+    np.testing.assert_allclose(cont.course[past], course_end[past], atol=1e-12)
+    d = cont.s - length[:, None]
+    x_end, y_end = node["end_x"].to_numpy()[:, None], node["end_y"].to_numpy()[:, None]
+    np.testing.assert_allclose(cont.x[past], (x_end + d * np.cos(course_end))[past], atol=1e-6)
+    np.testing.assert_allclose(cont.y[past], (y_end + d * np.sin(course_end))[past], atol=1e-6)
+    slip = cont.course - cont.heading
+    slip_steps = np.where(past[:, 1:] & past[:, :-1], np.abs(slip[:, 1:]) - np.abs(slip[:, :-1]), 0)
+    assert slip_steps.max() <= 1e-12
+
+
+def test_delayed_ramps_drive_slowly_then_accelerate_hard() -> None:
+    d = tiny_dict()
+    d["speed_profile"].update(ramp_accels_mps2=[5.0], ramp_delays_s=[0.0, 1.0])
+    delayed = generate_raw(Params.model_validate(d), progress=False)
+    d["speed_profile"]["ramp_delays_s"] = None
+    plain = generate_raw(Params.model_validate(d), progress=False)
+    assert delayed.n > plain.n
+    dt = delayed.t[1] - delayed.t[0]
+    dv = np.diff(delayed.v, axis=1) / dt
+    first_s = delayed.t[1:] <= 1.0 + 1e-9
+    held = np.all(np.abs(dv[:, first_s]) < 1e-9, axis=1)
+    then_hard = np.any(np.abs(dv[:, ~first_s] - 5.0) < 1e-6, axis=1)
+    new = held & then_hard
+    assert new.sum() > 0
+    # none of the undelayed trajectories holds its speed through the first second, then
+    # ramps at 5 m/s^2 (the cubics' acceleration is never a step)
+    dvp = np.diff(plain.v, axis=1) / dt
+    assert not np.any(
+        np.all(np.abs(dvp[:, first_s]) < 1e-9, axis=1)
+        & np.any(np.abs(dvp[:, ~first_s] - 5.0) < 1e-6, axis=1)
+    )

@@ -125,3 +125,32 @@ def test_yaw_follows_the_bicycle_relation() -> None:
     # The slip starts at zero (the path starts straight) and stays within full lock.
     assert abs(course[0] - yaw[0]) < 0.01
     assert np.max(np.abs(course - yaw)) < np.arctan(0.5 * np.tan(np.pi / 4))
+
+
+def test_straight_continuation_follows_the_bicycle_past_the_end() -> None:
+    """Past s = L: on the line along the end course, yaw by d psi/ds = sin(course - psi)/l_r."""
+    sol = lattice.solve_spirals(np.array([10.0]), np.array([5.0]), np.deg2rad([60.0]))
+    table = lattice.build_path_table(sol, cg_to_rear_m=2.5)
+    length = sol.length[0]
+    s = length + np.linspace(0.0, 12.0, 121)
+    x, y, course, yaw, kappa = table.states(np.zeros_like(s, dtype=int), s)
+    x_end, y_end, _, yaw_end, _ = table.states(np.zeros(1, dtype=int), np.array([length]))
+    np.testing.assert_allclose(course, np.deg2rad(60.0), atol=1e-12)
+    np.testing.assert_array_equal(kappa, 0.0)
+    np.testing.assert_allclose(x, x_end + (s - length) * np.cos(np.deg2rad(60.0)), atol=1e-12)
+    np.testing.assert_allclose(y, y_end + (s - length) * np.sin(np.deg2rad(60.0)), atol=1e-12)
+    # An independent fine RK4 integration of the yaw from the end state.
+    psi, h = float(yaw_end[0]), 1e-3
+    f = lambda p: np.sin(np.deg2rad(60.0) - p) / 2.5  # noqa: E731
+    ref = [psi]
+    for _ in range(12000):
+        k1 = f(psi)
+        k2 = f(psi + h / 2 * k1)
+        k3 = f(psi + h / 2 * k2)
+        k4 = f(psi + h * k3)
+        psi += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        ref.append(psi)
+    np.testing.assert_allclose(yaw, np.asarray(ref)[::100], atol=1e-9)
+    # The slip at the end is not zero (the yaw lags the course) and decays towards it.
+    slip = course - yaw
+    assert slip[0] > 0.01 and np.all(np.diff(slip) < 0) and slip[-1] < 0.01 * slip[0]

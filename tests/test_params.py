@@ -93,6 +93,22 @@ def test_ramp_acceleration_zero_or_beyond_the_vehicle(tmp_path: Path, accel: flo
     assert "speed_profile.ramp_accels_mps2" in msg and "non-zero and within ±" in msg
 
 
+@pytest.mark.parametrize("delay", [-0.5, 2.0, 3.0])
+def test_ramp_delay_outside_the_horizon(tmp_path: Path, delay: float) -> None:
+    d = tiny_dict()
+    d["speed_profile"]["ramp_delays_s"] = [0.0, delay]  # horizon_s is 2.0 here
+    msg = _error(tmp_path, d)
+    assert "speed_profile.ramp_delays_s" in msg and "[0, speed_profile.horizon_s = 2.0)" in msg
+
+
+def test_unknown_past_path_end_rule_names_the_accepted_ones(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["speed_profile"]["past_path_end"] = "extrapolate"
+    msg = _error(tmp_path, d)
+    assert "speed_profile.past_path_end" in msg
+    assert "'drop'" in msg and "'continue_straight'" in msg
+
+
 def test_min_greater_than_max(tmp_path: Path) -> None:
     d = tiny_dict()
     d["lattice"]["heading_deg"] = {"min": 30.0, "max": -30.0, "count": 3}

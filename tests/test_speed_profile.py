@@ -83,9 +83,10 @@ def test_a_settled_profile_holds_v_end_and_integrates_to_its_arc_length() -> Non
 
 
 def test_ramps_hold_their_acceleration_until_v_end_then_hold_v_end() -> None:
-    q, settle = spf.ramp_grid(
+    q, settle, start = spf.ramp_grid(
         np.array([0.0, 5.0, 10.0]), np.array([-5.0, 2.5]), np.array([0.0, 5.0, 15.0]), 4.0
     )
+    np.testing.assert_array_equal(start, 0.0)
     # kept: a of the sign of v_end - v0, ramp over within 4 s (5 -> 15 at 2.5: exactly 4 s)
     got = {
         (float(r[0]), float(r[1]), float(r[0] + r[1] * t)) for r, t in zip(q, settle, strict=True)
@@ -110,3 +111,39 @@ def test_ramps_hold_their_acceleration_until_v_end_then_hold_v_end() -> None:
         axis=1,
     )
     np.testing.assert_allclose(spf.arc_length(q, t, settle), s_num, atol=1e-9)
+
+
+def test_delayed_ramps_hold_v0_then_accelerate_and_end_within_the_horizon() -> None:
+    v0, acc, ve = np.array([0.0, 5.0, 10.0]), np.array([-5.0, 2.5]), np.array([0.0, 5.0, 15.0])
+    q0, settle0, _ = spf.ramp_grid(v0, acc, ve, 4.0)
+    q, settle, start = spf.ramp_grid(v0, acc, ve, 4.0, np.array([0.0, 2.0]))
+    # Delay 0 first, unchanged; delay 2 keeps only the ramps that still end by 4 s.
+    np.testing.assert_array_equal(q[: len(q0)], q0)
+    np.testing.assert_array_equal(settle[: len(q0)], settle0)
+    late = start == 2.0
+    got = {
+        (float(r[0]), float(r[1]), float(r[0] + r[1] * (t_s - 2.0)))
+        for r, t_s in zip(q[late], settle[late], strict=True)
+    }
+    # the ramps that take at most the 2 s left: 0->5 and 10->15 at 2.5; 5->0, 10->5 and
+    # 10->0 at -5
+    assert got == {
+        (0.0, 2.5, 5.0),
+        (10.0, 2.5, 15.0),
+        (5.0, -5.0, 0.0),
+        (10.0, -5.0, 5.0),
+        (10.0, -5.0, 0.0),
+    }
+    t = np.linspace(0.0, 4.0, 401)
+    v = spf.speed(q, t, settle, start)
+    accel = np.diff(v, axis=1) / np.diff(t)
+    mid = t[1:][None, :]
+    ramping = (mid > start[:, None] + 1e-9) & (mid <= settle[:, None] + 1e-9)
+    np.testing.assert_allclose(np.where(ramping, accel, q[:, 1:2]), q[:, 1:2].repeat(400, 1))
+    np.testing.assert_allclose(np.where(ramping, 0.0, accel), 0.0, atol=1e-9)
+    np.testing.assert_allclose(v[late][:, t <= 2.0], q[late, :1].repeat((t <= 2.0).sum(), 1))
+    s_num = np.concatenate(
+        [np.zeros((len(q), 1)), np.cumsum((v[:, 1:] + v[:, :-1]) / 2 * np.diff(t), axis=1)],
+        axis=1,
+    )
+    np.testing.assert_allclose(spf.arc_length(q, t, settle, start), s_num, atol=1e-9)

@@ -3,7 +3,11 @@
 Every converged path is paired with every feasible speed profile. A pair is kept only if
 
 * the profile's distance s(T_h) does not exceed the path length (``beyond_path_end``:
-  the path has no defined continuation, so the pair is dropped, not extrapolated);
+  with ``speed_profile.past_path_end: drop``, the paper's rule, the pair is dropped; with
+  ``continue_straight`` it is kept and the path continues straight along its end course,
+  counted as ``continued_straight``. Paths end with zero curvature, so this chains the
+  straight primitive on; without it a hard-accelerating profile pairs only with long,
+  gentle paths and the library has no hard acceleration out of a tight turn);
 * it traverses at least ``min_path_fraction`` of the path (``short_of_path``: otherwise
   slow profiles would flood the set with near-copies of every path's straight start);
 * the steering it needs stays within the vehicle's limit over the part it drives
@@ -15,7 +19,7 @@ Profiles are dropped before pairing if their speed leaves [v_min, v_max] or thei
 |acceleration| exceeds a_max anywhere in the horizon (exact extrema, see
 :mod:`taec.skills.speed_profile`). Profiles are the cubics of every (v0, a0, v_end) per settle
 time, then, if ``speed_profile.ramp_accels_mps2`` is set, the constant-acceleration ramps
-of :func:`taec.skills.speed_profile.ramp_grid`.
+of :func:`taec.skills.speed_profile.ramp_grid`, from each of ``speed_profile.ramp_delays_s``.
 """
 
 from __future__ import annotations
@@ -127,16 +131,19 @@ def generate_raw(params: Params, progress: bool = True) -> RawTrajectories:
     ]
     vmin, vmax, amax = (np.concatenate([b[i] for b in bounds]) for i in range(3))
     v0 = np.tile(v0, len(settles))
+    start = np.zeros(len(q))  # the cubics start at once; ramps may hold v0 first
     if sp.ramp_accels_mps2:
         # Ramps (a documented deviation, see taec.skills.speed_profile) after the cubics, so a
         # library without them keeps its profile ids.
-        q_r, settle_r = speed_profile.ramp_grid(
+        q_r, settle_r, start_r = speed_profile.ramp_grid(
             sp.v0_mps.values(),
             np.asarray(sp.ramp_accels_mps2, dtype=np.float64),
             sp.v_end_mps.values(),
             sp.horizon_s,
+            None if sp.ramp_delays_s is None else np.asarray(sp.ramp_delays_s),
         )
-        v_end_r = q_r[:, 0] + q_r[:, 1] * settle_r
+        v_end_r = q_r[:, 0] + q_r[:, 1] * (settle_r - start_r)
+        start = np.concatenate([start, start_r])
         q, settle = np.concatenate([q, q_r]), np.concatenate([settle, settle_r])
         vmin = np.concatenate([vmin, np.minimum(q_r[:, 0], v_end_r)])
         vmax = np.concatenate([vmax, np.maximum(q_r[:, 0], v_end_r)])
@@ -145,16 +152,17 @@ def generate_raw(params: Params, progress: bool = True) -> RawTrajectories:
     speed_bad = (vmin < veh.speed_min_mps - _EPS) | (vmax > veh.speed_max_mps + _EPS)
     accel_bad = ~speed_bad & (amax > veh.accel_max_mps2 + _EPS)
     prof_ids = np.flatnonzero(~speed_bad & ~accel_bad)
-    q, settle = q[prof_ids], settle[prof_ids]
-    s_grid = speed_profile.arc_length(q, t_grid, settle)  # (K, N + 1)
-    v_grid = speed_profile.speed(q, t_grid, settle)
+    q, settle, start = q[prof_ids], settle[prof_ids], start[prof_ids]
+    s_grid = speed_profile.arc_length(q, t_grid, settle, start)  # (K, N + 1)
+    v_grid = speed_profile.speed(q, t_grid, settle, start)
     s_end = s_grid[:, -1]
 
     # 3. Pairs (path x profile), each with exactly one reason when dropped.
     n_p, n_k = node_ids.size, prof_ids.size
     L = table.length[:, None]
-    beyond = s_end[None, :] > L + _EPS
-    short = ~beyond & (s_end[None, :] < sp.min_path_fraction * L - _EPS)
+    past_end = s_end[None, :] > L + _EPS
+    beyond = past_end if sp.past_path_end == "drop" else np.zeros_like(past_end)
+    short = ~past_end & (s_end[None, :] < sp.min_path_fraction * L - _EPS)
     cand = ~beyond & ~short
     pi, ki = np.nonzero(cand)  # row-major: ordered by path, then profile
     slip = table.max_slip_until(pi, s_end[ki])
@@ -162,24 +170,27 @@ def generate_raw(params: Params, progress: bool = True) -> RawTrajectories:
     pi, ki = pi[steer_ok], ki[steer_ok]
     n_cand = pi.size
 
-    # 4. Compose, in chunks to bound memory.
-    shape = (n_cand, n_steps + 1)
-    out = {k: np.empty(shape) for k in ("x", "y", "heading", "course")}
-    lat_max = np.empty(n_cand)
+    # 4. Lateral acceleration v^2 |kappa| first (cheap), then compose only the pairs
+    #    within the limit, both in chunks to bound memory.
     chunk = 20_000
-    bar = tqdm(total=n_cand, desc="compose trajectories", unit="traj", disable=not progress)
+    lat_max = np.empty(n_cand)
     for a in range(0, n_cand, chunk):
         b = min(a + chunk, n_cand)
         path = np.broadcast_to(pi[a:b, None], (b - a, n_steps + 1))
-        x, y, th, yaw, kap = table.states(path, s_grid[ki[a:b]])
-        out["x"][a:b], out["y"][a:b], out["course"][a:b], out["heading"][a:b] = x, y, th, yaw
+        kap = table.curvature_at(path, s_grid[ki[a:b]])
         lat_max[a:b] = np.max(v_grid[ki[a:b]] ** 2 * np.abs(kap), axis=1)
-        bar.update(b - a)
-    bar.close()
     lat_ok = lat_max <= veh.lat_accel_max_mps2 + _EPS
     pi, ki = pi[lat_ok], ki[lat_ok]
-    out = {k: a[lat_ok] for k, a in out.items()}
     n = pi.size
+    out = {k: np.empty((n, n_steps + 1)) for k in ("x", "y", "heading", "course")}
+    bar = tqdm(total=n, desc="compose trajectories", unit="traj", disable=not progress)
+    for a in range(0, n, chunk):
+        b = min(a + chunk, n)
+        path = np.broadcast_to(pi[a:b, None], (b - a, n_steps + 1))
+        x, y, th, yaw, _ = table.states(path, s_grid[ki[a:b]])
+        out["x"][a:b], out["y"][a:b], out["course"][a:b], out["heading"][a:b] = x, y, th, yaw
+        bar.update(b - a)
+    bar.close()
     t_compose = time.perf_counter()
 
     conv = sol.converged
@@ -210,6 +221,7 @@ def generate_raw(params: Params, progress: bool = True) -> RawTrajectories:
         "pairs": {
             "total": int(n_p * n_k),
             "beyond_path_end": int(beyond.sum()),
+            "continued_straight": int((past_end & ~beyond).sum()),
             "short_of_path": int(short.sum()),
             "steering_limit": int((~steer_ok).sum()),
             "lateral_accel_limit": int((~lat_ok).sum()),

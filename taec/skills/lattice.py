@@ -31,6 +31,7 @@ __all__ = [
     "solve_spirals_one_at_a_time",
     "PathTable",
     "build_path_table",
+    "continue_straight",
 ]
 
 # Gauss-Legendre rule on [0, 1] for the end-point integrals (exact to ~1e-12 for the
@@ -184,6 +185,35 @@ def solve_spirals_one_at_a_time(
     return SpiralSolution(**{k: np.concatenate([getattr(q, k) for q in parts]) for k in fields})
 
 
+def continue_straight(
+    x: np.ndarray,
+    y: np.ndarray,
+    course_end: np.ndarray,
+    yaw_end: np.ndarray,
+    past_m: np.ndarray,
+    cg_to_rear_m: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Continue a path straight ``past_m`` [m] beyond its end state (all arrays one shape).
+
+    A path ends with zero curvature, so the straight line along its end course is the
+    lattice's own continuation: a second primitive (the straight path) chained on with
+    continuous curvature. The centre of gravity moves along the end course; the yaw
+    relaxes towards it by d psi / ds = sin(theta - psi) / l_r, whose exact solution for a
+    constant theta is tan(beta / 2) = tan(beta_end / 2) exp(-d / l_r), beta = theta - psi.
+
+    Returns:
+        ``(x, y, yaw)`` [m, m, rad] at distance ``past_m`` beyond the end state; where
+        ``past_m`` is 0 they equal the inputs.
+    """
+    beta_end = course_end - yaw_end
+    beta = 2.0 * np.arctan(np.tan(0.5 * beta_end) * np.exp(-past_m / cg_to_rear_m))
+    return (
+        x + past_m * np.cos(course_end),
+        y + past_m * np.sin(course_end),
+        course_end - beta,
+    )
+
+
 @dataclass(frozen=True)
 class PathTable:
     """Dense tables of solved paths for fast exact look-ups; arrays ``(n_paths, M + 1)``.
@@ -201,6 +231,7 @@ class PathTable:
     yaw: np.ndarray  # (n, M + 1)
     dyaw_ds: np.ndarray  # (n, M + 1)
     max_slip: np.ndarray  # (n, M + 1)
+    cg_to_rear_m: float  # l_r [m], for the straight continuation past the end node
 
     @property
     def segments(self) -> int:
@@ -213,6 +244,13 @@ class PathTable:
         k = np.clip(np.ceil(s / self.length[path] * m).astype(np.int64), 0, m)
         return self.max_slip[path, k]
 
+    def curvature_at(self, path: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Path curvature [1/m] at arc lengths ``s`` [m] on ``path`` (same shape); 0 past
+        the end (the straight continuation). The cheap part of :meth:`states`."""
+        L = self.length[path]
+        sigma = np.clip(s / L, 0.0, 1.0)
+        return curvature(sigma, self.heading_end[path], self.p[path], L)
+
     def states(
         self, path: np.ndarray, s: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -220,13 +258,16 @@ class PathTable:
 
         Returns ``(x, y, course, yaw, curvature)`` in metres, radians and 1/m. x and y are
         exact (Gauss-Legendre on the last sub-segment); yaw is a cubic Hermite
-        interpolation of the integrated yaw (error O(h^4)).
+        interpolation of the integrated yaw (error O(h^4)). Beyond the path's length the
+        path continues straight (:func:`continue_straight`, curvature 0).
         """
         m = self.segments
         L = self.length[path]
         he = self.heading_end[path]
         pp = self.p[path]
         sigma = np.clip(s / L, 0.0, 1.0)
+        # Past the end node (s > L) the path continues straight, see continue_straight.
+        past = np.maximum(s - L, 0.0)
         k = np.minimum((sigma * m).astype(np.int64), m - 1)
         sig0 = k / m
         h = sigma - sig0  # in sigma units
@@ -252,6 +293,8 @@ class PathTable:
             + (-2 * u3 + 3 * u2) * y1
             + (u3 - u2) * d1
         )
+        if np.any(past > 0.0):
+            x, y, yaw = continue_straight(x, y, th, yaw, past, self.cg_to_rear_m)
         return x, y, th, yaw, kap
 
 
@@ -306,5 +349,13 @@ def build_path_table(sol: SpiralSolution, cg_to_rear_m: float, segments: int = 5
     dyaw_ds = np.sin(slip) / cg_to_rear_m
     max_slip = np.maximum.accumulate(np.abs(slip), axis=1)
     return PathTable(
-        heading_end=he, p=pp, length=L, x=x, y=y, yaw=yaw, dyaw_ds=dyaw_ds, max_slip=max_slip
+        heading_end=he,
+        p=pp,
+        length=L,
+        x=x,
+        y=y,
+        yaw=yaw,
+        dyaw_ds=dyaw_ds,
+        max_slip=max_slip,
+        cg_to_rear_m=cg_to_rear_m,
     )

@@ -21,7 +21,9 @@ q = (v0, a, 0, 0) held at v_end from its settle time (v_end - v0) / a. They are 
 documented deviation from the paper's cubics: a cubic that settles with zero
 acceleration cannot hold |a| near a_max for a whole second without overshooting a_max
 (its acceleration is a parabola through a0 and 0), so hard braking and accelerating,
-which a car can do in one second, would be missing from the library (issue 14).
+which a car can do in one second, would be missing from the library (issue 14). A
+ramp may start late (``start_s``): it holds v0 until then, so a slow turn followed by
+hard acceleration out of it, a turn exit, is in the library too.
 """
 
 from __future__ import annotations
@@ -57,19 +59,34 @@ def fit_cubic(v0: np.ndarray, a0: np.ndarray, v_end: np.ndarray, horizon_s: floa
     return np.stack([v0, a0, q2, q3], axis=-1)
 
 
-def settled_time(t: np.ndarray, settle_s: np.ndarray | None, n: int) -> np.ndarray:
-    """Times ``t (len(t),)`` clipped to each profile's settle time ``settle_s (n,)``
-    [s]: ``(n, len(t))``, or ``(1, len(t))`` unclipped when ``settle_s`` is None."""
+def settled_time(
+    t: np.ndarray, settle_s: np.ndarray | None, n: int, start_s: np.ndarray | None = None
+) -> np.ndarray:
+    """The cubic's own clock at times ``t (len(t),)`` [s]: ``t - start_s`` clipped to
+    ``[0, settle_s - start_s]``, ``(n, len(t))``; ``(1, len(t))`` and unclipped when
+    ``settle_s`` and ``start_s`` are None (no start: 0)."""
     t = np.asarray(t, dtype=np.float64)[None, :]
+    if start_s is not None:
+        start = np.asarray(start_s, dtype=np.float64).reshape(n, 1)
+        t = np.maximum(t - start, 0.0)
+        if settle_s is not None:
+            return np.minimum(t, np.asarray(settle_s, dtype=np.float64).reshape(n, 1) - start)
+        return t
     if settle_s is None:
         return t
     return np.minimum(t, np.asarray(settle_s, dtype=np.float64).reshape(n, 1))
 
 
-def speed(q: np.ndarray, t: np.ndarray, settle_s: np.ndarray | None = None) -> np.ndarray:
+def speed(
+    q: np.ndarray,
+    t: np.ndarray,
+    settle_s: np.ndarray | None = None,
+    start_s: np.ndarray | None = None,
+) -> np.ndarray:
     """Return v(t) [m/s], shape ``(n, len(t))`` for coefficients ``(n, 4)``; with
-    ``settle_s (n,)`` [s], v holds its settle-time value afterwards."""
-    t = settled_time(t, settle_s, len(q))
+    ``settle_s (n,)`` [s], v holds its settle-time value afterwards; with ``start_s (n,)``
+    [s], v holds v0 = q0 until then and the cubic runs from there (a delayed ramp)."""
+    t = settled_time(t, settle_s, len(q), start_s)
     return q[:, :1] + t * (q[:, 1:2] + t * (q[:, 2:3] + t * q[:, 3:4]))
 
 
@@ -79,16 +96,24 @@ def acceleration(q: np.ndarray, t: np.ndarray) -> np.ndarray:
     return q[:, 1:2] + t * (2.0 * q[:, 2:3] + t * 3.0 * q[:, 3:4])
 
 
-def arc_length(q: np.ndarray, t: np.ndarray, settle_s: np.ndarray | None = None) -> np.ndarray:
-    """Return s(t) = integral_0^t v [m], in closed form, shape ``(n, len(t))``; with
-    ``settle_s (n,)`` [s], the cubic's arc length up to the settle time plus v_end times
-    the time since."""
+def arc_length(
+    q: np.ndarray,
+    t: np.ndarray,
+    settle_s: np.ndarray | None = None,
+    start_s: np.ndarray | None = None,
+) -> np.ndarray:
+    """Return s(t) = integral_0^t v [m], in closed form, shape ``(n, len(t))``: v0 times
+    the time before ``start_s``, the cubic's arc length, and v_end times the time after
+    ``settle_s`` (each optional, as in :func:`speed`)."""
     tt = np.asarray(t, dtype=np.float64)
-    ts = settled_time(tt, settle_s, len(q))
+    ts = settled_time(tt, settle_s, len(q), start_s)
     cubic = ts * (q[:, :1] + ts * (q[:, 1:2] / 2 + ts * (q[:, 2:3] / 3 + ts * q[:, 3:4] / 4)))
-    if settle_s is None:
+    if settle_s is None and start_s is None:
         return cubic
-    return cubic + speed(q, tt, settle_s) * (tt[None, :] - ts)
+    start = np.zeros((len(q), 1)) if start_s is None else np.reshape(start_s, (len(q), 1))
+    before = np.minimum(tt[None, :], start)  # holding v0
+    after = tt[None, :] - before - ts  # holding v_end
+    return before * q[:, :1] + cubic + after * speed(q, tt, settle_s, start_s)
 
 
 def speed_and_accel_bounds(
@@ -132,25 +157,38 @@ def profile_grid(
 
 
 def ramp_grid(
-    v0: np.ndarray, accels: np.ndarray, v_end: np.ndarray, horizon_s: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Constant-acceleration ramps from every (v0, a, v_end) whose ramp ends in time.
+    v0: np.ndarray,
+    accels: np.ndarray,
+    v_end: np.ndarray,
+    horizon_s: float,
+    delays_s: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Constant-acceleration ramps from every (delay, v0, a, v_end) that end in time.
 
-    A ramp drives v0 + a t until it reaches v_end at t_s = (v_end - v0) / a, then holds
-    v_end. Kept are the combinations with v_end != v0, a of the sign of v_end - v0 and
-    0 < t_s <= ``horizon_s``, in (v0, a, v_end) grid order.
+    A ramp holds v0 until its delay d, drives v0 + a (t - d) until it reaches v_end at
+    t_s = d + (v_end - v0) / a, then holds v_end. Kept are the combinations with
+    v_end != v0, a of the sign of v_end - v0 and t_s <= ``horizon_s``, in (d, v0, a,
+    v_end) grid order. A delay gives the manoeuvre that a ramp from t = 0 cannot: a
+    slow turn, then hard acceleration out of it (or braking after a cruise).
 
     Args:
         v0, accels, v_end: grid values [m/s], [m/s^2], [m/s]; ``accels`` must be non-zero.
         horizon_s: the raw trajectory horizon T_h [s].
+        delays_s: ramp start times d [s], each in [0, horizon_s); None: [0].
 
     Returns:
-        ``(q (k, 4), settle_s (k,))``: cubic coefficients (v0, a, 0, 0) and the settle
-        times [s], for :func:`speed` and :func:`arc_length`.
+        ``(q (k, 4), settle_s (k,), start_s (k,))``: cubic coefficients (v0, a, 0, 0),
+        the settle times and the start times [s], for :func:`speed` and :func:`arc_length`.
     """
+    delays = np.zeros(1) if delays_s is None else np.asarray(delays_s, dtype=np.float64)
     g0, ga, ge = profile_grid(v0, accels, v_end)
     with np.errstate(divide="ignore", invalid="ignore"):
-        t_s = (ge - g0) / ga
-    ok = (ge != g0) & np.isfinite(t_s) & (t_s > 0) & (t_s <= horizon_s + 1e-9)
-    q = np.stack([g0[ok], ga[ok], np.zeros(int(ok.sum())), np.zeros(int(ok.sum()))], axis=-1)
-    return q, t_s[ok]
+        ramp = (ge - g0) / ga
+    qs, settles, starts = [], [], []
+    for d in delays:
+        ok = (ge != g0) & np.isfinite(ramp) & (ramp > 0) & (d + ramp <= horizon_s + 1e-9)
+        k = int(ok.sum())
+        qs.append(np.stack([g0[ok], ga[ok], np.zeros(k), np.zeros(k)], axis=-1))
+        settles.append(d + ramp[ok])
+        starts.append(np.full(k, d))
+    return np.concatenate(qs), np.concatenate(settles), np.concatenate(starts)

@@ -112,10 +112,23 @@ class Job:
         return rel.ablation(self.horizon, self.latent) / f"seed{self.seed}"
 
 
-def campaign_params(base: Path = REPO / "params.yaml") -> dict:
-    """params.yaml with :data:`OVERRIDES` applied (nested dict)."""
+def protocol(results: Path) -> tuple[dict[str, object], dict[str, float]]:
+    """The campaign's overrides and minutes per run: :data:`OVERRIDES` and :data:`MINUTES`,
+    updated by ``results/protocol.yaml`` (keys ``overrides`` and ``minutes``) if it exists,
+    so that a campaign under another protocol is one small file beside its results."""
+    overrides, minutes = dict(OVERRIDES), dict(MINUTES)
+    extra = results / "protocol.yaml"
+    if extra.is_file():
+        doc = yaml.safe_load(extra.read_text()) or {}
+        overrides.update(doc.get("overrides") or {})
+        minutes.update(doc.get("minutes") or {})
+    return overrides, minutes
+
+
+def campaign_params(results: Path = HERE, base: Path = REPO / "params.yaml") -> dict:
+    """params.yaml with the campaign's overrides (:func:`protocol`) applied (nested dict)."""
     p = yaml.safe_load(base.read_text())
-    for key, value in OVERRIDES.items():
+    for key, value in protocol(results)[0].items():
         node = p
         *parents, leaf = key.split(".")
         for k in parents:
@@ -147,27 +160,29 @@ def _done(job: Job, results: Path) -> bool:
     return (results / job.run_rel / "curve.csv").is_file()
 
 
-def _minutes(job: Job) -> float:
+def _minutes(job: Job, results: Path = HERE) -> float:
+    minutes = protocol(results)[1]
     if job.kind == "ablation":
-        return MINUTES_PER_HORIZON.get(job.horizon, 37.0 * job.horizon / 10)
-    return MINUTES.get(job.method, 37.0)
+        scale = minutes.get("taec", MINUTES["taec"]) / MINUTES["taec"]
+        return scale * MINUTES_PER_HORIZON.get(job.horizon, 37.0 * job.horizon / 10)
+    return minutes.get(job.method, 37.0)
 
 
-def flags() -> str:
+def flags(results: Path = HERE) -> str:
     """The ``-S`` flags of the one-command campaign."""
 
     def text(v: object) -> str:
         return json.dumps(v).replace(" ", "") if isinstance(v, list) else str(v)
 
-    return " ".join(f"-S '{k}={text(v)}'" for k, v in OVERRIDES.items())
+    return " ".join(f"-S '{k}={text(v)}'" for k, v in protocol(results)[0].items())
 
 
 def plan(results: Path, workers: int) -> None:
     """Print the remaining jobs in order and the estimated wall time."""
-    todo = [j for j in jobs(campaign_params()) if not _done(j, results)]
-    total = sum(_minutes(j) for j in todo)
+    todo = [j for j in jobs(campaign_params(results)) if not _done(j, results)]
+    total = sum(_minutes(j, results) for j in todo)
     for j in todo:
-        print(f"{j.name:<40} ~{_minutes(j):.0f} min")
+        print(f"{j.name:<40} ~{_minutes(j, results):.0f} min")
     print(
         f"{len(todo)} runs left, {total / 60:.1f} h of runs, ~{total / 60 / workers:.1f} h"
         f" with {workers} at once"
@@ -296,7 +311,7 @@ def run(
     """Run the remaining jobs in order, ``workers`` at once, none past ``until`` (HH:MM);
     with ``scenarios``, measure the reference drivers first, beside the first jobs; with
     ``only``, just the jobs whose name contains one of them (``roundabout/taec``)."""
-    p = campaign_params()
+    p = campaign_params(results)
     todo = [
         j for j in jobs(p) if not _done(j, results) and (not only or any(o in j.name for o in only))
     ]
@@ -313,7 +328,7 @@ def run(
 
     def work(job: Job) -> None:
         start = dt.datetime.now()
-        if deadline and start + dt.timedelta(minutes=_minutes(job)) > deadline:
+        if deadline and start + dt.timedelta(minutes=_minutes(job, results)) > deadline:
             print(f"skip {job.name}: would not end before {until}", flush=True)
             return
         with lock:
@@ -344,7 +359,7 @@ def run(
 
 def report(results: Path) -> None:
     """The aggregate stage on the committed curves (missing runs are named, not skipped)."""
-    params = _write_params(campaign_params(), results / "params.yaml")
+    params = _write_params(campaign_params(results), results / "params.yaml")
     subprocess.run(
         [
             PY,
@@ -376,7 +391,7 @@ def main() -> None:
     if a.command == "plan":
         plan(a.results, a.workers)
     elif a.command == "flags":
-        print(flags())
+        print(flags(a.results))
     elif a.command == "run":
         run(a.root, a.results, a.workers, a.until, a.limit, not a.no_scenarios, a.only)
     else:
