@@ -161,6 +161,7 @@ train:
   executor: local        # local: the seeds of a cell in parallel, spawned processes, no ports
                          # (ray: Ray tasks; a set RAY_ADDRESS always runs on that cluster)
   cpus_per_run: 1        # cores (Ray resources, torch threads) per seed
+  max_retries: 2         # a seed whose process dies starts again from its checkpoint
   device: auto           # auto: CUDA when present
 
 # Ablation (paper Sec. IV): TaEc-RL over skill horizon x latent size, with the matching

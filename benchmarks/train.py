@@ -239,7 +239,7 @@ def projected_run(params: Params, scenario: str, method: str, iterations: int, d
     try:
         with tempfile.TemporaryDirectory() as d:
             main = DataLayout(data).vae_model(params.vae.main_horizon, params.vae.main_latent_dim)
-            vae = str(main) if method in SKILL_METHODS else None
+            vae = main.read_bytes() if method in SKILL_METHODS else None
             spec = run_mod.RunSpec(scenario, method, 0, iterations, f"{d}/ckpt", vae)
             t0 = time.perf_counter()
             result = run_mod.train_run(spec, p, progress=False)

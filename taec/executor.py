@@ -4,6 +4,12 @@
 * ``local``: in parallel, one fresh spawned process per job (``concurrent.futures``),
   at most one per core. It opens no listening socket: jobs and results travel through
   pipes. The default.
+
+A job whose process dies (killed, out of memory) is started again, up to
+``max_retries`` times, under ``local`` and ``ray``; a training run then resumes from its
+last checkpoint. The other jobs carry on; a job that fails for good, or raises, fails
+the call once every other job has finished. An exception raised by the job itself is
+not retried: the same inputs would raise it again.
 * ``ray``: one Ray task per job. With ``address="local"`` Ray starts a private
   single-machine cluster on this machine's cores, bound to 127.0.0.1, and stops it
   afterwards; any other address (e.g. from ``RAY_ADDRESS``, read by the stage, not here)
@@ -22,10 +28,11 @@ import multiprocessing
 import os
 import socket
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Literal, TypeVar
 
-__all__ = ["run_jobs", "check_reachable", "ClusterUnreachable"]
+__all__ = ["run_jobs", "check_reachable", "ClusterUnreachable", "JobCrashed"]
 
 J = TypeVar("J")
 R = TypeVar("R")
@@ -37,6 +44,10 @@ RAY_DEFAULT_PORT = 6379
 
 class ClusterUnreachable(RuntimeError):
     """Nothing accepts a connection at the Ray address that was named."""
+
+
+class JobCrashed(RuntimeError):
+    """A job's process died more often than ``max_retries`` allows."""
 
 
 def check_reachable(address: str, timeout_s: float = 10.0) -> None:
@@ -71,12 +82,15 @@ def run_jobs(
     cpus_per_job: int = 1,
     address: str = "local",
     on_result: Callable[[R], None] | None = None,
+    max_retries: int = 0,
 ) -> list[R]:
     """``[fn(job, *args) for job in jobs]``, run by ``executor``; results in job order.
 
-    ``on_result`` is called with each result as soon as it is back (in completion order
-    under Ray), e.g. to log progress. Raises the first job's exception, if any, and
-    :class:`ClusterUnreachable` for a named ``address`` where nothing answers.
+    ``on_result`` is called with each result as soon as it is back (in completion
+    order), e.g. to log progress. A job whose process dies is run again up to
+    ``max_retries`` times (module docstring). Raises, once the other jobs are done, the
+    first failed job's exception (:class:`JobCrashed` when its retries ran out), and
+    :class:`ClusterUnreachable` at once for a named ``address`` where nothing answers.
     """
     if executor == "sequential":
         out = []
@@ -86,8 +100,26 @@ def run_jobs(
                 on_result(out[-1])
         return out
     if executor == "local":
-        return _run_local(fn, jobs, args, cpus_per_job, on_result)
-    return _run_ray(fn, jobs, args, cpus_per_job, address, on_result)
+        return _run_local(fn, jobs, args, cpus_per_job, on_result, max_retries)
+    return _run_ray(fn, jobs, args, cpus_per_job, address, on_result, max_retries)
+
+
+def _in_own_process(fn: Callable[..., R], job: J, args: tuple[Any, ...], max_retries: int) -> R:
+    """``fn(job, *args)`` in a fresh spawned process, started again if the process dies
+    (a pool of one per attempt: a dead worker breaks only its own pool)."""
+    ctx = multiprocessing.get_context("spawn")  # no fork of a process holding torch threads
+    for attempt in range(max_retries + 1):
+        with ProcessPoolExecutor(1, mp_context=ctx) as pool:
+            try:
+                return pool.submit(fn, job, *args).result()
+            except BrokenProcessPool as e:
+                if attempt == max_retries:
+                    raise JobCrashed(
+                        f"job {job!r}: its process died {attempt + 1} time(s)"
+                        f" (max_retries = {max_retries})"
+                    ) from e
+                print(f"job {job!r}: its process died; retry {attempt + 1}", flush=True)
+    raise AssertionError("unreachable")
 
 
 def _run_local(
@@ -96,21 +128,29 @@ def _run_local(
     args: tuple[Any, ...],
     cpus_per_job: int,
     on_result: Callable[[R], None] | None,
+    max_retries: int,
 ) -> list[R]:
-    """The jobs in parallel on this machine: spawned processes, one per job
-    (``max_tasks_per_child=1``, as Ray's ``max_calls=1``: highway-env keeps process-wide
-    state per scenario), as many at once as the cores hold ``cpus_per_job`` each."""
+    """The jobs in parallel on this machine: one fresh spawned process per job (as Ray's
+    ``max_calls=1``: highway-env keeps process-wide state per scenario), as many at once
+    as the cores hold ``cpus_per_job`` each. Threads here only wait on those processes."""
     workers = max(1, min(len(jobs), (os.cpu_count() or 1) // cpus_per_job))
-    ctx = multiprocessing.get_context("spawn")  # no fork of a process holding torch threads
     results: list[Any] = [None] * len(jobs)
-    with ProcessPoolExecutor(workers, mp_context=ctx, max_tasks_per_child=1) as pool:
+    errors: list[BaseException] = []
+    with ThreadPoolExecutor(workers) as pool:
         futures: dict[Future[R], int] = {
-            pool.submit(fn, job, *args): i for i, job in enumerate(jobs)
+            pool.submit(_in_own_process, fn, job, args, max_retries): i
+            for i, job in enumerate(jobs)
         }
         for future in as_completed(futures):
-            result = results[futures[future]] = future.result()
+            try:
+                result = results[futures[future]] = future.result()
+            except Exception as e:  # the other jobs carry on; raised at the end
+                errors.append(e)
+                continue
             if on_result is not None:
                 on_result(result)
+    if errors:
+        raise errors[0]
     return results
 
 
@@ -121,6 +161,7 @@ def _run_ray(
     cpus_per_job: int,
     address: str,
     on_result: Callable[[R], None] | None,
+    max_retries: int,
 ) -> list[R]:
     import ray  # imported here: a sequential run should not pay Ray's import time
 
@@ -140,19 +181,35 @@ def _run_ray(
             ray.init(address=address, logging_level=logging.WARNING)
     try:
         # max_calls=1: a fresh worker process per job (highway-env keeps process-wide
-        # state per scenario, and a finished run frees its replay buffer).
-        task = ray.remote(num_cpus=cpus_per_job, max_retries=0, max_calls=1)(fn)
+        # state per scenario, and a finished run frees its replay buffer). max_retries:
+        # Ray reruns a task whose worker died (not one that raised), on any node.
+        task = ray.remote(num_cpus=cpus_per_job, max_retries=max_retries, max_calls=1)(fn)
         shared = [ray.put(a) for a in args]
         refs = [task.remote(job, *shared) for job in jobs]
         index = {ref: i for i, ref in enumerate(refs)}
         results: list[Any] = [None] * len(refs)
+        errors: list[BaseException] = []
         pending = list(refs)
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
-            result = ray.get(done[0])
+            try:
+                result = ray.get(done[0])
+            except ray.exceptions.WorkerCrashedError as e:  # retries ran out
+                crashed = JobCrashed(
+                    f"job {jobs[index[done[0]]]!r}: its worker died {max_retries + 1}"
+                    f" time(s) (max_retries = {max_retries})"
+                )
+                crashed.__cause__ = e
+                errors.append(crashed)
+                continue
+            except Exception as e:  # the other jobs carry on; raised at the end
+                errors.append(e)
+                continue
             results[index[done[0]]] = result
             if on_result is not None:
                 on_result(result)
+        if errors:
+            raise errors[0]
         return results
     finally:
         if started:

@@ -638,6 +638,9 @@ class TrainParams(_FloatsAccepted):
     one after another in the stage's process."""
     cpus_per_run: int = Field(1, ge=1)
     """CPU cores (Ray resources and torch threads) per run."""
+    max_retries: int = Field(2, ge=0, le=100)
+    """Times a seed whose process dies (killed, out of memory) is started again, from its
+    last checkpoint, under the ``local`` and ``ray`` executors; the other seeds carry on."""
     device: Literal["auto", "cpu", "cuda"] = "auto"
     """Torch device of the learners; ``auto``: CUDA when present."""
 

@@ -83,7 +83,8 @@ def test_learning_curve_rows_every_n_iterations(setting, tmp_path) -> None:  # t
     p = p.model_copy(
         update={"train": tr, "recording": p.recording.model_copy(update={"enabled": False})}
     )
-    spec = RunSpec("highway", "taec", 0, 20, str(tmp_path / "ckpt"), str(tmp_path / "model.pt"))
+    vae = (tmp_path / "model.pt").read_bytes()
+    spec = RunSpec("highway", "taec", 0, 20, str(tmp_path / "ckpt"), vae)
     curve = train_run(spec, p, progress=False).curve
     assert [r["iteration"] for r in curve] == [0, 10, 20]
     assert curve[0]["env_steps"] == 0

@@ -49,7 +49,7 @@ def vae_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _spec(tmp: Path, vae: Path, seed: int = 0, method: str = "taec") -> RunSpec:
-    return RunSpec("highway", method, seed, 20, str(tmp / f"ckpt{seed}"), str(vae))
+    return RunSpec("highway", method, seed, 20, str(tmp / f"ckpt{seed}"), vae.read_bytes())
 
 
 def _deterministic(curve: list[dict]) -> list[dict]:
@@ -352,7 +352,7 @@ def test_an_inexact_resume_names_training_episodes_by_their_seeds(
     assert not saved["at_episode_start"]
     # the case that tells: env 0 was in an episode that is not recorded
     assert saved["train_episode"][0] % every != 0, saved
-    longer = RunSpec(spec.scenario, spec.method, spec.seed, 40, spec.checkpoint_dir, spec.vae_path)
+    longer = RunSpec(spec.scenario, spec.method, spec.seed, 40, spec.checkpoint_dir, spec.vae)
     r = train_run(longer, p, progress=False)
     assert r.resumed_from_iteration >= 10
     index = pd.read_parquet(io.BytesIO(r.files["recordings/index.parquet"]))

@@ -61,8 +61,10 @@ class Cell:
     label: str = ""
 
     def specs(self) -> list[RunSpec]:
-        """One :class:`RunSpec` per seed, with absolute paths."""
+        """One :class:`RunSpec` per seed, with absolute paths and the VAE's bytes (read
+        here, on the driver, so that no worker reads the driver's files)."""
         name = self.label or f"{self.scenario}/{self.method}"
+        vae = self.vae_path.read_bytes() if self.vae_path else None
         return [
             RunSpec(
                 scenario=self.scenario,
@@ -70,7 +72,7 @@ class Cell:
                 seed=s,
                 iterations=self.iterations,
                 checkpoint_dir=str((self.checkpoint_root / f"seed{s}").resolve()),
-                vae_path=str(self.vae_path.resolve()) if self.vae_path else None,
+                vae=vae,
                 label=f"{name}/seed{s}",
             )
             for s in self.seeds
@@ -152,6 +154,7 @@ def run_cell(cell: Cell, params: Params, address: str = "local") -> list[RunResu
         executor="ray" if named_cluster else params.train.executor,
         cpus_per_job=params.train.cpus_per_run,
         address=address,
+        max_retries=params.train.max_retries,
         on_result=lambda r: print(
             f"{r.spec.name}: success {r.metrics['last_success_rate']:.0%}, completion "
             f"{r.metrics['last_road_completion']:.2f} at iteration {r.metrics['last_iteration']}"

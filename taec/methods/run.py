@@ -71,8 +71,10 @@ class RunSpec:
     seed: int
     iterations: int
     checkpoint_dir: str
-    vae_path: str | None = None
-    """The frozen skill decoder (``model.pt``); needed by ``taec`` and ``flat_taec``."""
+    vae: bytes | None = field(default=None, repr=False)
+    """The frozen skill decoder, the bytes of its ``model.pt``; needed by ``taec`` and
+    ``flat_taec``. The bytes travel with the job (through the object store under Ray),
+    so a worker on another machine needs no view of the driver's files."""
     label: str = ""
 
     @property
@@ -102,16 +104,15 @@ class RunResult:
 
 def run_fingerprint(spec: RunSpec, params: Params) -> str:
     """Hash of everything that determines a run except its budget and where it runs."""
-    train = params.train.model_dump(exclude={"seeds", "executor", "cpus_per_run", "iterations"})
+    where = {"seeds", "executor", "cpus_per_run", "max_retries", "iterations"}
+    train = params.train.model_dump(exclude=where)
     blob = {
         "spec": [spec.scenario, spec.method, spec.seed],
         "params": params.model_dump(
             include={"seed", "vehicle", "scenarios", "reward", "bev", "methods"}, mode="json"
         ),
         "train": train,
-        "vae": hashlib.sha256(Path(spec.vae_path).read_bytes()).hexdigest()
-        if spec.vae_path
-        else None,
+        "vae": hashlib.sha256(spec.vae).hexdigest() if spec.vae is not None else None,
     }
     return hashlib.sha256(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -220,7 +221,7 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
     device = _device(params)
     ckpt = Path(spec.checkpoint_dir)
     fingerprint = run_fingerprint(spec, params)
-    vae = SkillVAE.load(spec.vae_path) if spec.vae_path else None
+    vae = SkillVAE.load(spec.vae) if spec.vae is not None else None
     state = resumable_state(ckpt, fingerprint)
     recordings = _recordings(spec, params, fingerprint, state)
     scenarios = [make_scenario(spec.scenario, params) for _ in range(params.train.n_envs)]

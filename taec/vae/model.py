@@ -15,6 +15,7 @@ feed a z embedding at every step and condition (h0, c0) on v0; both help at no c
 
 from __future__ import annotations
 
+import io
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -222,9 +223,11 @@ class SkillVAE(nn.Module):
         write_torch({"config": self.config.to_dict(), "state_dict": self.state_dict()}, path)
 
     @classmethod
-    def load(cls, path: str | Path, device: str | torch.device = "cpu") -> SkillVAE:
-        """Rebuild a saved model on ``device``, in eval mode."""
-        blob = torch.load(path, map_location=device, weights_only=True)
+    def load(cls, source: str | Path | bytes, device: str | torch.device = "cpu") -> SkillVAE:
+        """Rebuild a saved model, from its path or its file's bytes, on ``device``, in
+        eval mode."""
+        src = io.BytesIO(source) if isinstance(source, bytes) else source
+        blob = torch.load(src, map_location=device, weights_only=True)
         model = cls(VaeConfig.from_dict(blob["config"]))
         model.load_state_dict(blob["state_dict"])
         return model.to(device).eval()
