@@ -148,6 +148,7 @@ stages:
       - taec/envs
       - taec/recording
       - taec/executor.py
+      - taec/storage.py
       - taec/curves.py
       - taec/vae/model.py   # the model only: a change to VAE figures must not rerun RL
       - taec/kinematics.py
@@ -204,6 +205,7 @@ stages:
       - taec/envs
       - taec/recording
       - taec/executor.py
+      - taec/storage.py
       - taec/curves.py
       - taec/vae/model.py   # the model only: a change to VAE figures must not rerun RL
       - taec/kinematics.py

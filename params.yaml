@@ -162,6 +162,7 @@ train:
                          # (ray: Ray tasks; a set RAY_ADDRESS always runs on that cluster)
   cpus_per_run: 1        # cores (Ray resources, torch threads) per seed
   max_retries: 2         # a seed whose process dies starts again from its checkpoint
+  storage: null          # a URI every node reaches (file:///shared/x, s3://b/p); null: data/
   device: auto           # auto: CUDA when present
 
 # Ablation (paper Sec. IV): TaEc-RL over skill horizon x latent size, with the matching

@@ -41,6 +41,7 @@ def main(argv: list[str] | None = None) -> int:
         run_dir=layout.ablation(t, z),
         summary_dir=layout.ablation_summary(t, z),
         checkpoint_root=layout.ablation_checkpoints(t, z),
+        storage_key=layout.ablation_checkpoints(t, z).relative_to(layout.root).as_posix(),
         vae_path=layout.vae_model(t, z),
         label=f"ablation {ab.scenario} taec T{t}_z{z}",
     )

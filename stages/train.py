@@ -51,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
         run_dir=layout.runs(s, m),
         summary_dir=layout.train_summary(s, m),
         checkpoint_root=layout.train_checkpoints(s, m),
+        storage_key=layout.train_checkpoints(s, m).relative_to(layout.root).as_posix(),
         vae_path=layout.vae_model(t, z) if method_spec(m).needs_vae else None,
     )
     if cell.vae_path is not None:

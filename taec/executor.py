@@ -11,14 +11,15 @@ last checkpoint. The other jobs carry on; a job that fails for good, or raises, 
 the call once every other job has finished. An exception raised by the job itself is
 not retried: the same inputs would raise it again.
 * ``ray``: one Ray task per job. With ``address="local"`` Ray starts a private
-  single-machine cluster on this machine's cores, bound to 127.0.0.1, and stops it
-  afterwards; any other address (e.g. from ``RAY_ADDRESS``, read by the stage, not here)
-  joins that cluster. Jobs return small artefacts by value, so those need no shared
-  filesystem; a training run's large recordings come back as paths
-  (:class:`taec.methods.run.RunResult`), never as GBs through the object store. On a
-  cluster the ``taec`` package must be installed on the workers (or shipped with
-  ``runtime_env``). A named address where nothing answers fails at once
-  (:class:`ClusterUnreachable`), where Ray itself would retry forever.
+  single-machine cluster on this machine's cores and stops it afterwards (asked for
+  127.0.0.1, Ray 2.61 still listens on the host's interfaces, so it is not the
+  default); any other address (e.g. from ``RAY_ADDRESS``, read by the stage, not here)
+  joins that cluster. Jobs and their results travel by value: a training run gets the
+  VAE's bytes and returns its small files as bytes, and keeps its checkpoint and large
+  recordings at ``train.storage`` (:mod:`taec.storage`), never as GBs through the object
+  store. On a cluster the ``taec`` package must be installed on the workers. A named
+  address where nothing answers fails at once (:class:`ClusterUnreachable`), where Ray
+  itself would retry forever.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ import os
 import shutil
 import tempfile
 import zipfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -80,9 +80,12 @@ ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)
 """The date every entry of :func:`zip_with_fixed_times` carries (the zip format's first)."""
 
 
-def zip_with_fixed_times(data: bytes) -> bytes:
+def zip_with_fixed_times(
+    data: bytes, rewrite: Mapping[str, Callable[[bytes], bytes]] | None = None
+) -> bytes:
     """Returns the zip archive ``data`` with every entry dated :data:`ZIP_EPOCH`: same
-    entries, order, bytes and compression.
+    entries, order and compression, and the same bytes, except the entries named in
+    ``rewrite``, which pass through its function.
 
     SB3's ``model.save`` stamps some entries with the wall clock, so two saves of the
     same model differ. Hand-written because :mod:`zipfile` has no reproducible mode
@@ -94,7 +97,10 @@ def zip_with_fixed_times(data: bytes) -> bytes:
             fixed = zipfile.ZipInfo(info.filename, date_time=ZIP_EPOCH)
             fixed.compress_type = info.compress_type
             fixed.external_attr = info.external_attr
-            dst.writestr(fixed, src.read(info))
+            body = src.read(info)
+            if rewrite and info.filename in rewrite:
+                body = rewrite[info.filename](body)
+            dst.writestr(fixed, body)
     return out.getvalue()
 
 

@@ -638,6 +638,12 @@ class TrainParams(_FloatsAccepted):
     one after another in the stage's process."""
     cpus_per_run: int = Field(1, ge=1)
     """CPU cores (Ray resources and torch threads) per run."""
+    storage: str | None = None
+    """Where runs keep their checkpoints and recordings so that any node can reach them:
+    a URI that ``pyarrow.fs`` opens (``file:///shared/taec``, ``s3://bucket/prefix``),
+    as Ray Train's ``storage_path``; a seed retried on another node resumes from there.
+    null: under ``data/checkpoints/`` on the machine running the seed (one machine, or a
+    cluster sharing the data root)."""
     max_retries: int = Field(2, ge=0, le=100)
     """Times a seed whose process dies (killed, out of memory) is started again, from its
     last checkpoint, under the ``local`` and ``ray`` executors; the other seeds carry on."""
@@ -648,6 +654,16 @@ class TrainParams(_FloatsAccepted):
     @classmethod
     def _seeds(cls, seeds: list[int]) -> list[int]:
         return _no_repeats(seeds, "seed")
+
+    @field_validator("storage")
+    @classmethod
+    def _storage(cls, uri: str | None) -> str | None:
+        if uri is not None and "://" not in uri:
+            raise ValueError(
+                f"{uri!r} is not a URI: give scheme://path (file:///shared/taec,"
+                " s3://bucket/prefix), or null for data/checkpoints/"
+            )
+        return uri
 
     @model_validator(mode="after")
     def _budgets(self) -> Self:

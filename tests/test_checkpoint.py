@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+import zipfile
 from pathlib import Path
 
 import gymnasium as gym
@@ -9,9 +11,11 @@ import numpy as np
 import pytest
 from stable_baselines3 import SAC
 
+from taec.executor import run_jobs
 from taec.methods.checkpoint import (
     RunState,
     checkpoint_damage,
+    model_zip_bytes,
     restore_buffer,
     resumable_state,
     save_checkpoint,
@@ -93,3 +97,24 @@ def test_training_episodes_are_seeded_by_their_index_alone() -> None:
     b.reset()
     assert b.env.seen == seeds_a[2] == episode_seed(3, 0, 2)
     assert len(set(seeds_a)) == 4 and episode_seed(3, 1, 2) != episode_seed(3, 0, 2)
+
+
+def _pendulum_model_bytes(seed: int) -> bytes:
+    """model.zip bytes of a small SAC trained in this (fresh) process."""
+    model = SAC(
+        "MlpPolicy", gym.make("Pendulum-v1"), buffer_size=200, learning_starts=10, seed=seed
+    )
+    model.learn(20)
+    return model_zip_bytes(model)
+
+
+def test_the_same_model_saves_to_the_same_bytes_in_any_process() -> None:
+    # issue 19 §5: SB3's archive lists each saved class's functions with their memory
+    # addresses, which differ from process to process (and node to node)
+    a, b = run_jobs(_pendulum_model_bytes, [0, 0], executor="local")
+    assert a == b
+    c = run_jobs(_pendulum_model_bytes, [1], executor="local")[0]
+    assert c != a  # another seed, another model: the bytes say so
+    with zipfile.ZipFile(io.BytesIO(a)) as z:
+        assert b" at 0x" not in z.read("data")
+        SAC.load(io.BytesIO(a))  # and SB3 still loads it

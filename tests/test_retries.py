@@ -107,3 +107,41 @@ def test_a_killed_seed_resumes_from_its_checkpoint_and_the_other_seed_finishes(
     for r in results:
         assert r.curve[-1]["iteration"] == 60
         assert (tmp_path / f"runs/seed{r.spec.seed}/curve.csv").is_file()
+
+
+def test_a_killed_seed_resumes_from_storage_in_a_fresh_scratch_directory(tmp_path: Path) -> None:
+    # train.storage: the retried process starts with an empty scratch directory, as on
+    # another node, and can only resume from the checkpoint published at the storage URI
+    d = tiny_dict()
+    d["scenarios"] = {"names": ["highway"], "preview_episodes": 1}
+    d["train"].update(
+        seeds=[1], iterations=60, checkpoint_every=20, executor="local", max_retries=1
+    )
+    d["train"]["storage"] = f"file://{tmp_path / 'store'}"
+    params = Params.model_validate(d)
+    vae = tmp_path / "model.pt"
+    SkillVAE(VaeConfig.from_params(params, 10, 5)).save(vae)
+    cell = Cell(
+        "highway",
+        "taec",
+        (1,),
+        60,
+        tmp_path / "runs",
+        tmp_path / "sum",
+        tmp_path / "ckpt",
+        vae,
+        storage_key="checkpoints/train/highway/taec",
+    )
+    killed: list[int] = []
+    published = tmp_path / "store/checkpoints/train/highway/taec/seed1/latest.json"
+    watcher = threading.Thread(
+        target=_kill_when_checkpointed, args=(published, "taec-run-", killed), daemon=True
+    )
+    watcher.start()
+    (result,) = run_cell(cell, params)
+    watcher.join(timeout=5)
+    assert killed, "the seed's worker was never found and killed"
+    assert 20 <= result.resumed_from_iteration < 60
+    assert result.curve[-1]["iteration"] == 60
+    assert not (tmp_path / "ckpt").exists()  # nothing on the driver's checkpoint path
+    assert not any(p.is_file() for p in (tmp_path / "store").rglob("*"))  # cleaned up

@@ -24,6 +24,7 @@ import io
 import json
 import pickle
 import random
+import re
 import shutil
 import sys
 from dataclasses import dataclass, field
@@ -93,13 +94,22 @@ episodes' logging stats, with their times. Neither is needed to resume (``learn`
 both anew); both would make equal models save to different bytes."""
 
 
+_MEMORY_ADDRESS = re.compile(rb" at 0x[0-9a-f]+")
+"""What SB3's ``data`` entry writes of this process's memory: its readable description
+of each saved class lists the class's functions as ``<function f at 0x7f...>``. SB3
+loads the class from the entry's ``:serialized:`` pickle, never from that text."""
+
+
 def model_zip_bytes(model: BaseAlgorithm) -> bytes:
     """SB3's ``model.save`` archive of ``model``, as bytes that depend on the model alone:
     without :data:`WALL_CLOCK_ATTRIBUTES`, its entries' dates fixed
-    (:func:`taec.io.zip_with_fixed_times`)."""
+    (:func:`taec.io.zip_with_fixed_times`), and no memory addresses in ``data``
+    (:data:`_MEMORY_ADDRESS`), so that any process, on any node, writes the same bytes."""
     buf = io.BytesIO()
     model.save(buf, exclude=list(WALL_CLOCK_ATTRIBUTES))
-    return zip_with_fixed_times(buf.getvalue())
+    return zip_with_fixed_times(
+        buf.getvalue(), rewrite={"data": lambda b: _MEMORY_ADDRESS.sub(b"", b)}
+    )
 
 
 def save_checkpoint(directory: Path, model: BaseAlgorithm, state: RunState) -> None:

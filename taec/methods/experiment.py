@@ -35,6 +35,7 @@ from taec.io import staged_dir, write_csv, write_json
 from taec.methods.checkpoint import remove_checkpoint
 from taec.methods.run import RunResult, RunSpec, train_run
 from taec.params import Params
+from taec.storage import fetch_file, is_uri, remove_uri
 
 __all__ = ["Cell", "run_cell", "summarise", "mean_curve", "place_file"]
 
@@ -59,19 +60,29 @@ class Cell:
     checkpoint_root: Path
     vae_path: Path | None = None
     label: str = ""
+    storage_key: str = ""
+    """The checkpoints' place under ``train.storage`` (``checkpoints/train/S/M``)."""
 
-    def specs(self) -> list[RunSpec]:
-        """One :class:`RunSpec` per seed, with absolute paths and the VAE's bytes (read
-        here, on the driver, so that no worker reads the driver's files)."""
+    def specs(self, storage: str | None = None) -> list[RunSpec]:
+        """One :class:`RunSpec` per seed, with the VAE's bytes (read here, on the driver,
+        so that no worker reads the driver's files) and the seed's checkpoint: an
+        absolute path under ``checkpoint_root``, or with ``storage`` (a URI,
+        :mod:`taec.storage`) ``<storage>/<storage_key>/seed{k}``."""
         name = self.label or f"{self.scenario}/{self.method}"
         vae = self.vae_path.read_bytes() if self.vae_path else None
+        if storage is not None and not self.storage_key:
+            raise ValueError(f"cell {name}: a storage needs the cell's storage_key")
         return [
             RunSpec(
                 scenario=self.scenario,
                 method=self.method,
                 seed=s,
                 iterations=self.iterations,
-                checkpoint_dir=str((self.checkpoint_root / f"seed{s}").resolve()),
+                checkpoint_dir=(
+                    f"{storage.rstrip('/')}/{self.storage_key}/seed{s}"
+                    if storage is not None
+                    else str((self.checkpoint_root / f"seed{s}").resolve())
+                ),
                 vae=vae,
                 label=f"{name}/seed{s}",
             )
@@ -117,15 +128,23 @@ def _plot(curves: dict[int, pd.DataFrame], mean: pd.DataFrame, title: str, path:
     save_figure(fig, path)
 
 
-def _read(src: bytes | Path) -> bytes:
-    return src if isinstance(src, bytes) else src.read_bytes()
+def _read(src: bytes | Path | str) -> bytes:
+    if isinstance(src, bytes):
+        return src
+    if isinstance(src, str):
+        raise TypeError(f"{src}: small files come back as bytes, not from storage")
+    return src.read_bytes()
 
 
-def place_file(src: bytes | Path, dest: Path) -> None:
-    """Write a file a run shipped as bytes, or hard-link (else copy) one it left on storage
-    this machine shares; the original stays until the run's checkpoint is removed."""
+def place_file(src: bytes | Path | str, dest: Path) -> None:
+    """Write a file a run shipped as bytes, fetch one it left at a storage URI, or
+    hard-link (else copy) one it left on a disk this machine shares; the original stays
+    until the run's checkpoint is removed."""
     if isinstance(src, bytes):
         dest.write_bytes(src)
+        return
+    if isinstance(src, str):
+        fetch_file(src, dest)
         return
     if not src.is_file():
         raise FileNotFoundError(
@@ -145,7 +164,7 @@ def run_cell(cell: Cell, params: Params, address: str = "local") -> list[RunResu
     ``address``: ``"local"``, or a Ray cluster's (``RAY_ADDRESS``), which runs the seeds
     there whatever ``train.executor`` says.
     """
-    specs = cell.specs()
+    specs = cell.specs(params.train.storage)
     named_cluster = address != "local"  # RAY_ADDRESS: that cluster, whatever the params say
     results = run_jobs(
         train_run,
@@ -176,8 +195,11 @@ def run_cell(cell: Cell, params: Params, address: str = "local") -> list[RunResu
         write_csv(mean, tmp / "curve.csv")
         _plot(curves, mean, cell.label or f"{cell.scenario} / {cell.method}", tmp / "curve.png")
     for spec in specs:
-        remove_checkpoint(Path(spec.checkpoint_dir))
-        remove_checkpoint(spec.recordings_dir)
+        for where in (spec.checkpoint_dir, spec.recordings_location):
+            if is_uri(where):
+                remove_uri(where)
+            else:
+                remove_checkpoint(Path(where))
     rates = [r.metrics["last_success_rate"] for r in results]
     print(
         f"{cell.label or f'{cell.scenario}/{cell.method}'}: last success per seed {rates}"

@@ -24,6 +24,8 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import shutil
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -52,6 +54,7 @@ from taec.methods.common import GradientStepCounter
 from taec.methods.registry import method_spec
 from taec.params import Params
 from taec.recording.session import RunRecordings
+from taec.storage import CheckpointMirror, DirMirror, is_uri
 from taec.vae.model import SkillVAE
 
 __all__ = ["RunSpec", "RunResult", "train_run", "INLINE_RECORDINGS_BYTES"]
@@ -71,6 +74,8 @@ class RunSpec:
     seed: int
     iterations: int
     checkpoint_dir: str
+    """Where the run's checkpoint lives: a path on the machine that runs it, or a
+    storage URI that every node reaches (:mod:`taec.storage`, ``train.storage``)."""
     vae: bytes | None = field(default=None, repr=False)
     """The frozen skill decoder, the bytes of its ``model.pt``; needed by ``taec`` and
     ``flat_taec``. The bytes travel with the job (through the object store under Ray),
@@ -78,10 +83,10 @@ class RunSpec:
     label: str = ""
 
     @property
-    def recordings_dir(self) -> Path:
-        """Where the run's recordings accumulate while it trains (next to its checkpoint)."""
-        ckpt = Path(self.checkpoint_dir)
-        return ckpt.with_name(ckpt.name + "-recordings")
+    def recordings_location(self) -> str:
+        """Where the run's recordings accumulate while it trains: next to its checkpoint,
+        ``<checkpoint_dir>-recordings`` (a path or a URI, as ``checkpoint_dir``)."""
+        return self.checkpoint_dir.rstrip("/") + "-recordings"
 
     @property
     def name(self) -> str:
@@ -96,15 +101,15 @@ class RunResult:
     spec: RunSpec
     curve: list[dict[str, Any]]
     metrics: dict[str, Any]
-    files: dict[str, bytes | Path] = field(default_factory=dict)
+    files: dict[str, bytes | Path | str] = field(default_factory=dict)
     """Name -> the file's bytes, or (recordings over :data:`INLINE_RECORDINGS_BYTES`)
-    its path on the storage the run wrote it to."""
+    its path on the disk the run wrote it to, or its storage URI (``train.storage``)."""
     resumed_from_iteration: int = 0
 
 
 def run_fingerprint(spec: RunSpec, params: Params) -> str:
     """Hash of everything that determines a run except its budget and where it runs."""
-    where = {"seeds", "executor", "cpus_per_run", "max_retries", "iterations"}
+    where = {"seeds", "executor", "cpus_per_run", "max_retries", "storage", "iterations"}
     train = params.train.model_dump(exclude=where)
     blob = {
         "spec": [spec.scenario, spec.method, spec.seed],
@@ -153,8 +158,60 @@ def _run_metrics(curve: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+@dataclass
+class _Workspace:
+    """Where a run keeps its checkpoint and recordings on the machine that runs it, and
+    their mirrors at a storage URI (None: the checkpoint directory is local)."""
+
+    checkpoint: Path
+    recordings: Path
+    checkpoint_mirror: CheckpointMirror | None = None
+    recordings_mirror: DirMirror | None = None
+    scratch: Path | None = None
+
+    @classmethod
+    def of(cls, spec: RunSpec) -> _Workspace:
+        """Local paths for a local ``checkpoint_dir``; for a URI, a scratch directory on
+        this node with the published checkpoint and recordings pulled into it."""
+        if not is_uri(spec.checkpoint_dir):
+            return cls(Path(spec.checkpoint_dir), Path(spec.recordings_location))
+        scratch = Path(tempfile.mkdtemp(prefix="taec-run-"))
+        ws = cls(
+            scratch / "ckpt",
+            scratch / "ckpt-recordings",
+            CheckpointMirror(scratch / "ckpt", spec.checkpoint_dir),
+            DirMirror(scratch / "ckpt-recordings", spec.recordings_location),
+            scratch,
+        )
+        if ws.checkpoint_mirror is not None and ws.checkpoint_mirror.pull():
+            assert ws.recordings_mirror is not None
+            ws.recordings_mirror.pull()
+        return ws
+
+    def publish(self) -> None:
+        """Mirror the recordings, then the checkpoint (which then names them), to storage."""
+        if self.recordings_mirror is not None and self.recordings.is_dir():
+            self.recordings_mirror.push()
+        if self.checkpoint_mirror is not None:
+            self.checkpoint_mirror.push()
+
+    def shipped(self, files: dict[str, bytes | Path]) -> dict[str, bytes | Path | str]:
+        """The run's files for the driver: large recordings left on this node become their
+        storage URIs (after a last push), so the driver fetches them from there."""
+        if self.recordings_mirror is None or all(isinstance(v, bytes) for v in files.values()):
+            return dict(files)
+        self.recordings_mirror.push()
+        mirror = self.recordings_mirror
+        return {k: mirror.uri_of(v) if isinstance(v, Path) else v for k, v in files.items()}
+
+    def close(self) -> None:
+        """Delete the scratch directory (the storage keeps the checkpoint)."""
+        if self.scratch is not None:
+            shutil.rmtree(self.scratch, ignore_errors=True)
+
+
 def _recordings(
-    spec: RunSpec, params: Params, fingerprint: str, state: RunState | None
+    directory: Path, spec: RunSpec, params: Params, fingerprint: str, state: RunState | None
 ) -> RunRecordings | None:
     """The run's recorders (None when recording is off); a resume keeps its checkpoint's."""
     if not params.recording.enabled:
@@ -166,18 +223,22 @@ def _recordings(
         "params_hash": fingerprint,
     }
     resume = state.iterations if state is not None else None
-    return RunRecordings(spec.recordings_dir, params.recording, meta, resume)
+    return RunRecordings(directory, params.recording, meta, resume)
 
 
-def _checkpoint(ckpt: Path, model: Any, state: RunState, recordings: RunRecordings | None) -> None:
-    """Index the recordings so far, note which episodes are in progress, save the checkpoint."""
+def _checkpoint(
+    ws: _Workspace, model: Any, state: RunState, recordings: RunRecordings | None
+) -> None:
+    """Index the recordings so far, note which episodes are in progress, save the
+    checkpoint (and publish it to storage, when the run has one)."""
     if recordings is not None:
         recordings.writer.flush_index()
         last = recordings.last_train_episode
         state.train_episode = None if last is None else list(last)
     # each env's EpisodeSeeds has already reset into the episode now in progress
     state.episodes = [int(n) - 1 for n in model.get_env().get_attr("next_episode")]
-    save_checkpoint(ckpt, model, state)
+    save_checkpoint(ws.checkpoint, model, state)
+    ws.publish()
 
 
 def _set_next_episodes(venv: VecEnv, episodes: list[int]) -> None:
@@ -217,13 +278,21 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
     ``metrics.json``, ``timing.json`` (wall time [s], iterations/s, env steps/s, resume
     point) and ``model.zip``.
     """
+    ws = _Workspace.of(spec)
+    try:
+        return _train(spec, params, ws, progress)
+    finally:
+        ws.close()
+
+
+def _train(spec: RunSpec, params: Params, ws: _Workspace, progress: bool) -> RunResult:
     torch.set_num_threads(params.train.cpus_per_run)
     device = _device(params)
-    ckpt = Path(spec.checkpoint_dir)
+    ckpt = ws.checkpoint
     fingerprint = run_fingerprint(spec, params)
     vae = SkillVAE.load(spec.vae) if spec.vae is not None else None
     state = resumable_state(ckpt, fingerprint)
-    recordings = _recordings(spec, params, fingerprint, state)
+    recordings = _recordings(ws.recordings, spec, params, fingerprint, state)
     scenarios = [make_scenario(spec.scenario, params) for _ in range(params.train.n_envs)]
     eval_scenario = make_scenario(spec.scenario, params)
     # Training episodes are recorded from the first env (of train.n_envs) only.
@@ -266,7 +335,7 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
             params.train.eval_episodes,
             state=state,
             checkpoint_every=params.train.checkpoint_every,
-            checkpoint=lambda s: _checkpoint(ckpt, model, s, recordings),
+            checkpoint=lambda s: _checkpoint(ws, model, s, recordings),
             progress=bar,
             at_episode_start=params.train.n_envs == 1 and isinstance(model, OffPolicyAlgorithm),
         )
@@ -295,7 +364,7 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
     if recordings is not None:
         files.update(recordings.files(INLINE_RECORDINGS_BYTES))
     files["timing.json"] = (json.dumps(timing, indent=2, sort_keys=True) + "\n").encode()
-    return RunResult(spec, cb.curve, metrics, files, resumed)
+    return RunResult(spec, cb.curve, metrics, ws.shipped(files), resumed)
 
 
 def _files(agent: Agent, curve: list[dict[str, Any]], metrics: dict[str, Any]) -> dict[str, bytes]:
