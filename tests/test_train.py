@@ -214,7 +214,7 @@ def test_large_recordings_come_back_as_paths_and_are_linked_not_copied(tmp_path:
 
 
 def test_a_recording_path_the_driver_cannot_see_is_a_clear_error(tmp_path: Path) -> None:
-    with pytest.raises(FileNotFoundError, match="not on this machine's storage"):
+    with pytest.raises(FileNotFoundError, match="not on this machine's disk.*train.storage"):
         place_file(tmp_path / "elsewhere.mcap", tmp_path / "out.mcap")
     assert not (tmp_path / "out.mcap").exists()
 

@@ -148,9 +148,9 @@ def place_file(src: bytes | Path | str, dest: Path) -> None:
         return
     if not src.is_file():
         raise FileNotFoundError(
-            f"{src}: a run's file is not on this machine's storage. Its worker wrote it"
-            " elsewhere: share the data root with the cluster, or record less"
-            " (recording.train_every_episodes)"
+            f"{src}: a run's file is not on this machine's disk. Its worker wrote it"
+            " elsewhere: set train.storage to a URI every node reaches, share the data"
+            " root with the cluster, or record less (recording.train_every_episodes)"
         )
     try:
         os.link(src, dest)
