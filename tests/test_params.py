@@ -109,6 +109,13 @@ def test_unknown_past_path_end_rule_names_the_accepted_ones(tmp_path: Path) -> N
     assert "'drop'" in msg and "'continue_straight'" in msg
 
 
+def test_a_storage_that_is_not_a_uri(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["train"]["storage"] = "/shared/taec"
+    msg = _error(tmp_path, d)
+    assert "train.storage" in msg and "file:///shared/taec" in msg and "null" in msg
+
+
 def test_min_greater_than_max(tmp_path: Path) -> None:
     d = tiny_dict()
     d["lattice"]["heading_deg"] = {"min": 30.0, "max": -30.0, "count": 3}
