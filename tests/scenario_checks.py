@@ -35,13 +35,20 @@ def _episode(env: ScenarioEnv, seed: int, policy: Any) -> dict[str, Any]:
     obs, info = env.reset(seed=seed)
     sums_ok = True
     trace = []
+    driving = termination = 0.0
     while True:
         obs, r, term, trunc, info = env.step(policy(env))
         sums_ok &= abs(sum(info["reward_terms"].values()) - r) < 1e-9
+        driving += info["reward_terms"]["driving"]
+        termination += info["reward_terms"]["termination"]
         trace.append((*info["ego_xy"], info["speed_mps"]))
         if term or trunc:
             break
     return {
+        "driving_sum": driving,
+        "termination_sum": termination,
+        "progress_m": info["progress_m"],
+        "route_length_m": info["route_length_m"],
         "termination": info["termination"],
         "completion": info["road_completion"],
         "steps": info["steps"],
@@ -84,6 +91,12 @@ def run(name: str) -> dict[str, Any]:
     ]
     out["pursuit"] = [e["termination"] for e in pp]
     out["pursuit_completion"] = [e["completion"] for e in pp]
+    out["pursuit_progress"] = [
+        {k: e[k] for k in ("driving_sum", "termination_sum", "progress_m", "route_length_m")}
+        for e in pp
+    ]
+    out["reward_weights"] = env.params.reward.model_dump()
+    out["goal_tolerance_m"] = env.params.scenarios.goal_tolerance_m
     out["sums_ok"] = all(e["sums_ok"] for e in pp)
     out["success_flags_match"] = all(e["success"] == (e["termination"] == "success") for e in pp)
     out["terminal_flags"] = all(

@@ -15,9 +15,24 @@ def checks(request: pytest.FixtureRequest) -> dict:
     return json_from_module("tests.scenario_checks", request.param)
 
 
-def test_route_follower_succeeds_sometimes_in_light_traffic(checks: dict) -> None:
-    assert "success" in checks["pursuit"], checks["pursuit"]
-    assert all(0.0 <= c <= 1.0 for c in checks["pursuit_completion"])
+def test_route_follower_finishes_every_episode_in_light_traffic(checks: dict) -> None:
+    # a careful driver can finish the scenario: one that it cannot is a bug in the scenario
+    assert checks["pursuit"] == ["success"] * 5, checks["pursuit"]
+    for e, completion in zip(checks["pursuit_progress"], checks["pursuit_completion"], strict=True):
+        goal = e["route_length_m"] - checks["goal_tolerance_m"]
+        assert goal <= e["progress_m"] <= e["route_length_m"] + 1e-6
+        assert completion == 1.0
+
+
+def test_driving_reward_adds_up_to_the_route_driven(checks: dict) -> None:
+    # what feeds the terms: over a followed route the driving term sums to c1 x metres of
+    # progress (lateral factor ~1 on the centre line; the terminal step carries the
+    # termination value alone), and the episode's termination term is the success value
+    w = checks["reward_weights"]
+    for e in checks["pursuit_progress"]:
+        assert 0.93 * w["driving"] * e["progress_m"] <= e["driving_sum"]
+        assert e["driving_sum"] <= w["driving"] * e["progress_m"] + 1e-9
+        assert e["termination_sum"] == w["success"]
 
 
 def test_braking_to_a_stop_times_out(checks: dict) -> None:

@@ -186,3 +186,83 @@ def test_evaluation_rates_on_known_policies(env) -> None:  # type: ignore[no-unt
     # gamma 0.5 over a timeout: the first rewards dominate, unlike the plain return
     assert stop["discounted_return"] != pytest.approx(stop["mean_return"])
     assert abs(stop["discounted_return"]) <= 2 * max(abs(stop["mean_return"]), 1.0)
+
+
+def _saturated_decoder(p: Params, accel_bias: float, steer_bias: float) -> SkillVAE:
+    """A decoder whose every control sits at a limit: head weights 0, biases at +-30
+    (sigmoid / tanh saturate: full acceleration or braking, full lock)."""
+    torch.manual_seed(0)
+    model = SkillVAE(VaeConfig.from_params(p, 10, 5)).eval()
+    with torch.no_grad():
+        model.head.weight.zero_()
+        model.head.bias.copy_(torch.tensor([accel_bias, steer_bias]))
+    return model
+
+
+def _stock_replay(controls: np.ndarray, v0: float, p: Params) -> np.ndarray:
+    """Drive ``controls (T, 2)`` [m/s^2, rad] from speed ``v0`` in a traffic-free stock
+    highway-v0 (ContinuousAction, 10 Hz); returns ``(T + 1, 4)`` states in the frame
+    of the first: x, y [m], heading [rad], speed [m/s]."""
+    import gymnasium as gym
+    import highway_env  # noqa: F401  (registers the envs)
+
+    veh = p.vehicle
+    env = gym.make(
+        "highway-v0",
+        config={
+            "action": {
+                "type": "ContinuousAction",
+                "speed_range": [veh.speed_min_mps, veh.speed_max_mps],
+            },
+            "vehicles_count": 0,
+            "simulation_frequency": 10,
+            "policy_frequency": 10,
+            "duration": 1000,
+        },
+    )
+    env.reset(seed=0)
+    ego = env.unwrapped.vehicle
+    ego.speed = v0
+    p0, h0 = np.array(ego.position, dtype=float), float(ego.heading)
+    c, s = np.cos(h0), np.sin(h0)
+    out = []
+    for t in range(len(controls) + 1):
+        d = np.array(ego.position) - p0
+        out.append([c * d[0] + s * d[1], -s * d[0] + c * d[1], ego.heading - h0, ego.speed])
+        if t < len(controls):
+            a, delta = controls[t]
+            env.step(np.array([a / veh.accel_max_mps2, delta / veh.steer_max_rad]))
+    env.close()
+    return np.array(out)
+
+
+@pytest.mark.parametrize(
+    ("accel_bias", "steer_bias", "v0", "what"),
+    [
+        (-30.0, 30.0, 4.0, "full braking to a stop at full left lock"),
+        (30.0, -30.0, 13.0, "full acceleration into the top speed at full right lock"),
+        (30.0, 30.0, 0.0, "full acceleration from rest at full left lock"),
+    ],
+)
+def test_skills_at_the_limits_replay_exactly_in_stock_highway_env(
+    accel_bias: float, steer_bias: float, v0: float, what: str
+) -> None:
+    p = _params()
+    veh = p.vehicle
+    u, states = _saturated_decoder(p, accel_bias, steer_bias).decode(
+        torch.zeros(1, 5), torch.tensor([v0])
+    )
+    u, states = u[0].double().numpy(), states[0].double().numpy()
+    # the limits are reached: full lock throughout, and the speed range's ends
+    np.testing.assert_allclose(np.abs(u[:, 1]), veh.steer_max_rad, rtol=1e-6)
+    if accel_bias < 0:
+        assert states[-1, 3] == pytest.approx(veh.speed_min_mps, abs=1e-6)  # stopped
+        assert u[0, 0] == pytest.approx(-veh.accel_max_mps2, rel=1e-6)
+    else:
+        assert u[0, 0] == pytest.approx(min(veh.accel_max_mps2, (veh.speed_max_mps - v0) / 0.1))
+        if v0 > 10:
+            assert states[-1, 3] == pytest.approx(veh.speed_max_mps, abs=1e-5)  # top speed
+    got = _stock_replay(u, v0, p)
+    np.testing.assert_allclose(got[:, :2], states[:, :2], atol=1e-4, err_msg=what)
+    np.testing.assert_allclose(got[:, 2], states[:, 2], atol=1e-5, err_msg=what)
+    np.testing.assert_allclose(got[:, 3], states[:, 3], atol=1e-5, err_msg=what)
