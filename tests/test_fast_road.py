@@ -136,6 +136,8 @@ def compare(scenario: str, seeds: tuple[int, int] = (0, 1)) -> str:
     stock, fast = _make(scenario), _make(scenario)
     use_fast_road(fast)
     s0, s1 = seeds
+    # an episode seed whose ram run crashes (on the intersection, seed 4 drives through)
+    ram = s1 + (4 if scenario == "intersection-v2" else 3)
     short = {"duration": 12} if scenario == "highway-v0" else {}
     runs = [
         _episode(stock, fast, s0, "modest", 100 + s0),
@@ -145,8 +147,13 @@ def compare(scenario: str, seeds: tuple[int, int] = (0, 1)) -> str:
         _episode(stock, fast, s1 + 2, "random", 9),
         # last (the config update sticks): a fast ego that rams traffic, plus 30 steps
         # of post-crash dynamics
-        _episode(stock, fast, s1 + 3, "ram", s1 + 3, after_end=30, action=_RAM_ACTION),
+        _episode(stock, fast, ram, "ram", ram, after_end=30, action=_RAM_ACTION),
     ]
+    # The ram episode must really crash and go on for the 30 post-crash steps, or the
+    # post-crash comparison above compared nothing.
+    ram_steps, ram_crashed = runs[-1]
+    assert ram_crashed >= 30, f"{scenario}: the ram episode crashed on {ram_crashed} steps"
+    assert ram_steps > ram_crashed
     # A fast road also survives deep copies (the hooks are rebound to the copy).
     twin = copy.deepcopy(fast.unwrapped)
     twin.reset(seed=s0)

@@ -26,6 +26,32 @@ from tests.helpers import tiny_dict
 META = {"scenario": "highway", "method": "taec", "seed": 3, "params_hash": "abc123"}
 
 
+TRUTH: list[dict[str, np.ndarray]] = []
+"""What the simulator held after each step of the ``recorded`` episodes, read straight
+from highway-env (not through the recorder's snapshot): the action the scenario got
+([-1, 1] x 2), the ego's x, y, heading and every other vehicle's x, y, heading."""
+
+
+def _capture_truth(scenario) -> None:  # type: ignore[no-untyped-def]
+    step = scenario.step
+
+    def recording_step(action):  # type: ignore[no-untyped-def]
+        out = step(action)
+        road, ego = scenario.inner.road, scenario.ego
+        TRUTH.append(
+            {
+                "action": np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0),
+                "ego": np.array([*ego.position, ego.heading]),
+                "others": np.array(
+                    [[*v.position, v.heading] for v in road.vehicles if v is not ego]
+                ).reshape(-1, 3),
+            }
+        )
+        return out
+
+    scenario.step = recording_step
+
+
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[EpisodeLog]]:
     """Two evaluation episodes of taec on highway (random decoder), BEV every 3 steps."""
@@ -40,7 +66,9 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[Episo
     writer = recs.writer
     recs.writer = lambda log: (logs.append(log), writer(log))  # type: ignore[assignment]
     recs.bind(lambda: 40)
-    env = method_env("taec", recs.wrap_eval(make_scenario("highway", params)), vae, params)
+    scenario = make_scenario("highway", params)
+    _capture_truth(scenario)
+    env = method_env("taec", recs.wrap_eval(scenario), vae, params)
     rng = np.random.default_rng(0)
     for seed in (1_000_000, 1_000_001):
         env.reset(seed=seed)
@@ -92,6 +120,25 @@ def test_rrd_reads_back_with_the_expected_entities_and_steps(recorded) -> None:
         assert r.properties["outcome"]["steps"] == log.outcome["steps"]
         assert "1 file verified without error" in rrd_verify_cli(path)
         assert len(RrdReader(str(path)).blueprints()) == 1  # evaluation files embed it
+
+
+def test_recorded_controls_and_boxes_equal_what_the_simulator_executed(recorded) -> None:
+    _, logs = recorded
+    steps = [f for log in logs for f in log.steps]
+    assert len(steps) == len(TRUTH) > 20
+    for f, truth in zip(steps, TRUTH, strict=True):
+        # the controls: the action the scenario executed, in the vehicle's units
+        # (ContinuousAction maps [-1, 1] linearly onto +-5 m/s^2 and +-pi/4)
+        assert f.accel_mps2 == pytest.approx(5.0 * truth["action"][0], abs=1e-9)
+        assert f.steer_rad == pytest.approx(math.pi / 4 * truth["action"][1], abs=1e-9)
+        np.testing.assert_allclose(f.ego[:3], truth["ego"], atol=1e-9)
+        # the boxes: every vehicle of the road within 40 m, no other
+        near = truth["others"][np.hypot(*(truth["others"][:, :2] - truth["ego"][:2]).T) <= 40.0]
+        got = f.others[:, :3]
+        assert len(got) == len(near)
+        key = np.lexsort(near[:, :2].T[::-1])
+        np.testing.assert_allclose(got[np.lexsort(got[:, :2].T[::-1])], near[key], atol=1e-9)
+    assert any(abs(f.steer_rad) > 1e-3 for f in steps)  # the test sees real steering
 
 
 def test_recorded_boxes_and_controls_are_the_simulated_ones(recorded) -> None:
