@@ -83,3 +83,16 @@ def test_the_train_freq_8_campaign_protocol() -> None:
     p = Params.model_validate(c.campaign_params(REPO / "docs/measured/campaign-f8"))
     assert p.methods.sac.updates_per_decision(p.train.n_envs) == 1 / 8
     assert p.train.iterations == 10_000 and p.vehicle.speed_max_mps == 10.0
+
+
+def test_stages_import_the_campaigns_own_checkout(tmp_path: Path) -> None:
+    # `python stages/x.py` does not put the checkout on sys.path: a worktree borrowing
+    # another checkout's venv imported that checkout's taec until PYTHONPATH said which
+    c = _campaign()
+    assert c._stage_env()["PYTHONPATH"] == str(c.REPO)
+    log = tmp_path / "log"
+    script = tmp_path / "stages" / "where.py"  # run from a folder like stages/
+    script.parent.mkdir()
+    script.write_text("import taec, pathlib; print(pathlib.Path(taec.__file__).parent)\n")
+    c._stage([str(script)], log)
+    assert log.read_text().strip() == str(c.REPO / "taec")

@@ -30,6 +30,7 @@ import copy
 import csv
 import datetime as dt
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -195,9 +196,24 @@ def _write_params(p: dict, path: Path) -> Path:
     return path
 
 
+def _stage_env() -> dict[str, str]:
+    """The stages' environment: this checkout's ``taec`` first on the path. ``python
+    stages/x.py`` puts ``stages/``, not the checkout, on ``sys.path``, so in a worktree
+    that borrows another checkout's venv the editable install would import that
+    checkout's ``taec`` instead (it did, until 2026-12-18: see README.md here)."""
+    return {**os.environ, "PYTHONPATH": str(REPO)}
+
+
 def _stage(args: list[str], log: Path) -> None:
     with log.open("a") as fh:
-        subprocess.run([PY, *args], cwd=REPO, check=True, stdout=fh, stderr=subprocess.STDOUT)
+        subprocess.run(
+            [PY, *args],
+            cwd=REPO,
+            env=_stage_env(),
+            check=True,
+            stdout=fh,
+            stderr=subprocess.STDOUT,
+        )
 
 
 def _prerequisites(p: dict, needed: set[tuple[int, int]], root: Path, results: Path) -> None:
@@ -372,6 +388,7 @@ def report(results: Path) -> None:
             str(results / "report"),
         ],
         cwd=REPO,
+        env=_stage_env(),
         check=True,
     )
 
