@@ -92,7 +92,8 @@ def test_learning_curve_rows_every_n_iterations(setting, tmp_path) -> None:  # t
     for r in curve:
         assert 0.0 <= r["success_rate"] <= 1.0 and 0.0 <= r["road_completion"] <= 1.0
         assert r["crash_rate"] + r["off_road_rate"] + r["timeout_rate"] + r["success_rate"] == 1.0
-        assert r["wall_time_s"] >= 0.0
+    walls = [r["wall_time_s"] for r in curve]
+    assert walls[0] == 0.0 and all(b > a for a, b in zip(walls, walls[1:], strict=False))
 
 
 def test_per_method_overrides_reach_the_learner(setting) -> None:  # type: ignore[no-untyped-def]

@@ -37,7 +37,12 @@ def raw(params):  # type: ignore[no-untyped-def]
 )
 def test_window_count_formula(n: int, t: int, expected: int) -> None:
     assert windows_per_trajectory(n, t) == expected
-    assert stride_for(t) == max(1, t // 2)
+
+
+@pytest.mark.parametrize(("t", "stride"), [(1, 1), (2, 1), (10, 5), (20, 10), (15, 7)])
+def test_stride_is_half_the_window(t: int, stride: int) -> None:
+    # the paper's stride T/2 (at least one step), by hand per case
+    assert stride_for(t) == stride
 
 
 @pytest.mark.parametrize("horizon", [1, 10, 20])

@@ -73,6 +73,10 @@ def test_outputs_exist_with_contract_columns(repo: Path) -> None:
             assert m["epochs"] == TINY["vae"]["epochs"]
             curves = pd.read_csv(vae / "curves.csv")
             assert list(curves["epoch"]) == list(range(1, TINY["vae"]["epochs"] + 1))
+            # the model learned, and metrics.json reports its last epoch
+            assert curves["train_loss"].iloc[-1] < curves["train_loss"].iloc[0]
+            assert m["val_ade_m"] == pytest.approx(curves["val_ade_m"].iloc[-1])
+            assert 0.0 < m["val_ade_m"] < 5.0 and 0.0 < m["val_fde_m"] < 10.0
             dec_div = m["diversity"]
             for v in v0s:
                 row = dec_div[f"v0_{v:g}mps"]
@@ -143,8 +147,8 @@ def test_train_and_ablation_outputs(repo: Path) -> None:
 
 
 def test_pipeline_is_up_to_date_after_repro(repo: Path) -> None:
-    r = _run([sys.executable, "-m", "dvc", "status"], repo)
-    assert "changed" not in r.stdout, r.stdout
+    r = _run([sys.executable, "-m", "dvc", "status", "--json"], repo)
+    assert json.loads(r.stdout) == {}, r.stdout  # no stage or output has changed
 
 
 def test_same_params_give_the_same_library_bytes(repo: Path) -> None:

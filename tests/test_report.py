@@ -298,7 +298,15 @@ def test_offline_template_inlines_the_libraries_and_configures_dvc(tmp_path: Pat
     local = (tmp_path / ".dvc/config.local").read_text()
     assert "html_template = tmp/offline_plots.html" in local
     assert offline.main(["template", str(tmp_path / "elsewhere.html"), "--configure"]) == 2
-    assert (REPO / ".dvc/plots/taec_band.json").is_file()
+    # the committed band template reads the columns the report's plot CSVs have
+    # (<y>_lo, <y>_hi beside <y>: success_rate_lo, road_completion_hi, ...)
+    band = json.loads((REPO / ".dvc/plots/taec_band.json").read_text())
+    calc = {t["as"]: t["calculate"] for t in band["transform"] if "calculate" in t}
+    assert calc["lo"] == "toNumber(datum['<DVC_METRIC_Y>_lo'])"
+    assert calc["hi"] == "toNumber(datum['<DVC_METRIC_Y>_hi'])"
+    area = band["layer"][0]
+    assert area["mark"]["type"] == "area" and area["encoding"]["y"]["field"] == "lo"
+    assert area["encoding"]["y2"]["field"] == "hi"
 
 
 def _ablation_cell(t: int, z: int, final: float) -> CellRuns:

@@ -103,9 +103,10 @@ def test_termination_replaces_the_step_terms(cause: str, value: float) -> None:
     assert t["termination"] == value
     assert sum(t.values()) == value
     t2 = reward_terms(_sig(termination=cause), RewardParams(terminal_replaces_step=False))
-    assert sum(t2.values()) == pytest.approx(
-        value + sum(reward_terms(_sig(), RewardParams()).values())
-    )
+    # by hand, _sig()'s step terms: driving 0.2 x 1 m x factor 1, speed 0.05 x 10/15,
+    # no low-speed penalty (10 >= 4 m/s), no heading error, jerk bonus 0.03 - 0.6 tanh(0)
+    step = 0.2 + 0.05 * 10.0 / 15.0 + 0.03
+    assert sum(t2.values()) == pytest.approx(value + step)
 
 
 def test_unknown_termination_is_refused() -> None:
