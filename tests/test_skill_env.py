@@ -7,9 +7,11 @@ import pytest
 import torch
 
 from taec.envs.scenarios import make_scenario
+from taec.kinematics import Bicycle
 from taec.methods.skill_env import ActionRepeatWrapper, LatentSkillWrapper
 from taec.params import Params, load_params
 from taec.vae.model import SkillVAE, VaeConfig
+from taec.vae.replay import replay_in_highway_env
 from tests.helpers import REPO
 
 
@@ -199,43 +201,6 @@ def _saturated_decoder(p: Params, accel_bias: float, steer_bias: float) -> Skill
     return model
 
 
-def _stock_replay(controls: np.ndarray, v0: float, p: Params) -> np.ndarray:
-    """Drive ``controls (T, 2)`` [m/s^2, rad] from speed ``v0`` in a traffic-free stock
-    highway-v0 (ContinuousAction, 10 Hz); returns ``(T + 1, 4)`` states in the frame
-    of the first: x, y [m], heading [rad], speed [m/s]."""
-    import gymnasium as gym
-    import highway_env  # noqa: F401  (registers the envs)
-
-    veh = p.vehicle
-    env = gym.make(
-        "highway-v0",
-        config={
-            "action": {
-                "type": "ContinuousAction",
-                "speed_range": [veh.speed_min_mps, veh.speed_max_mps],
-            },
-            "vehicles_count": 0,
-            "simulation_frequency": 10,
-            "policy_frequency": 10,
-            "duration": 1000,
-        },
-    )
-    env.reset(seed=0)
-    ego = env.unwrapped.vehicle
-    ego.speed = v0
-    p0, h0 = np.array(ego.position, dtype=float), float(ego.heading)
-    c, s = np.cos(h0), np.sin(h0)
-    out = []
-    for t in range(len(controls) + 1):
-        d = np.array(ego.position) - p0
-        out.append([c * d[0] + s * d[1], -s * d[0] + c * d[1], ego.heading - h0, ego.speed])
-        if t < len(controls):
-            a, delta = controls[t]
-            env.step(np.array([a / veh.accel_max_mps2, delta / veh.steer_max_rad]))
-    env.close()
-    return np.array(out)
-
-
 @pytest.mark.parametrize(
     ("accel_bias", "steer_bias", "v0", "what"),
     [
@@ -262,7 +227,7 @@ def test_skills_at_the_limits_replay_exactly_in_stock_highway_env(
         assert u[0, 0] == pytest.approx(min(veh.accel_max_mps2, (veh.speed_max_mps - v0) / 0.1))
         if v0 > 10:
             assert states[-1, 3] == pytest.approx(veh.speed_max_mps, abs=1e-5)  # top speed
-    got = _stock_replay(u, v0, p)
+    got = replay_in_highway_env(u, v0, Bicycle.from_params(veh))
     np.testing.assert_allclose(got[:, :2], states[:, :2], atol=1e-4, err_msg=what)
     np.testing.assert_allclose(got[:, 2], states[:, 2], atol=1e-5, err_msg=what)
     np.testing.assert_allclose(got[:, 3], states[:, 3], atol=1e-5, err_msg=what)

@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import sys
 
-import gymnasium as gym
-import highway_env  # noqa: F401  (registers the envs)
 import numpy as np
 import torch
 
 from taec.vae.model import SkillVAE
+from taec.vae.replay import replay_in_highway_env
 
 
 def main(path: str) -> None:
@@ -33,38 +32,7 @@ def main(path: str) -> None:
         u, s = u.double().numpy(), s.double().numpy()
         err = np.zeros(3)
         for k in range(60):
-            env = gym.make(
-                "highway-v0",
-                config={
-                    "action": {
-                        "type": "ContinuousAction",
-                        "speed_range": [bike.speed_min_mps, bike.speed_max_mps],
-                    },
-                    "vehicles_count": 0,
-                    "simulation_frequency": 10,
-                    "policy_frequency": 10,
-                    "duration": 1000,
-                },
-            )
-            env.reset(seed=k)
-            ego = env.unwrapped.vehicle
-            ego.speed = v0
-            p0, h0 = np.array(ego.position, dtype=float), float(ego.heading)
-            c, sn = np.cos(h0), np.sin(h0)
-            got = []
-            for t in range(u.shape[1] + 1):
-                d = np.array(ego.position) - p0
-                got.append(
-                    [c * d[0] + sn * d[1], -sn * d[0] + c * d[1], ego.heading - h0, ego.speed]
-                )
-                if t < u.shape[1]:
-                    env.step(
-                        np.array(
-                            [u[k, t, 0] / bike.accel_max_mps2, u[k, t, 1] / bike.steer_max_rad]
-                        )
-                    )
-            env.close()
-            g = np.array(got)
+            g = replay_in_highway_env(u[k], v0, bike)
             e = np.abs(g - s[k])
             err = np.maximum(err, [np.hypot(e[:, 0], e[:, 1]).max(), e[:, 2].max(), e[:, 3].max()])
         worst = np.maximum(worst, err)
