@@ -8,7 +8,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.taec-installed
 
-.PHONY: setup repro test bench lint plots clean-venv
+.PHONY: setup repro test bench lint plots mutate clean-venv
 
 setup: $(STAMP)
 
@@ -33,6 +33,11 @@ bench: setup
 
 plots: setup   # every dvc plot (Fig. 7, Fig. 10, ...) as offline HTML in dvc_plots/
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/dvc plots show
+
+mutate: setup   # mutation testing (issue 20; [tool.mutmut] in pyproject.toml): slow, by hand
+	$(BIN)/python -m pip install --quiet 'mutmut==3.10.0'
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/mutmut run --max-children 2 || true
+	$(BIN)/python scripts/mutation_report.py
 
 lint: setup   # ruff everywhere; mypy on the library and the stages (tests: not yet clean)
 	$(BIN)/ruff check taec stages tests benchmarks
