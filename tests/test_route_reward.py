@@ -58,6 +58,147 @@ def test_progress_is_monotone_and_does_not_jump() -> None:
     assert tr.update(np.array([120.0, 70.0])) < 70.0
 
 
+def _gap_network(lane_m: float = 50.0, gap_xy: tuple[float, float] = (6.0, 0.0)) -> RoadNetwork:
+    """Two straight lanes along +x that do not meet: the second starts ``gap_xy`` [m] after
+    the first one's end (as the roundabout's entries end ~6 m short of the ring)."""
+    gx, gy = gap_xy
+    net = RoadNetwork()
+    net.add_lane("a", "b", StraightLane([0.0, 0.0], [lane_m, 0.0]))
+    net.add_lane("b", "c", StraightLane([lane_m + gx, gy], [2 * lane_m + gx, gy]))
+    return net
+
+
+def test_route_ends_at_the_lane_end_without_an_end_position_and_never_repeats_a_point() -> None:
+    r = build_route(_network(), ("a", "b", 0), 0.0, ["c", "d"], None)
+    np.testing.assert_allclose(r.points[-1], [120.0, 120.0], atol=1e-9)
+    assert r.length == pytest.approx(100.0 + 10.0 * math.pi + 100.0, abs=0.02)
+    steps = np.diff(r.s)
+    assert steps.min() > 1e-9 and steps.max() <= 0.5  # the lanes' shared ends appear once
+    np.testing.assert_allclose(steps, np.hypot(*np.diff(r.points, axis=0).T))
+    assert r.lanes == (("a", "b", 0), ("b", "c", 0), ("c", "d", 0))
+
+
+def test_route_takes_the_lane_that_continues_the_previous_one() -> None:
+    net = RoadNetwork()
+    net.add_lane("a", "b", StraightLane([0.0, 4.0], [100.0, 4.0]))
+    net.add_lane("b", "c", StraightLane([100.0, 0.0], [200.0, 0.0]))  # lane 0: 4 m aside
+    net.add_lane("b", "c", StraightLane([100.0, 4.0], [200.0, 4.0]))  # lane 1: continues
+    net.add_lane("b", "c", StraightLane([100.0, 8.0], [200.0, 8.0]))
+    r = build_route(net, ("a", "b", 0), 0.0, ["c"], None)
+    assert r.lanes == (("a", "b", 0), ("b", "c", 1))
+    np.testing.assert_allclose(r.points[:, 1], 4.0)
+    assert r.length == pytest.approx(200.0)
+
+
+def test_a_gap_between_collinear_lanes_is_bridged_straight() -> None:
+    # lanes 0..50 and 56..106 on y = 0: 4 m of each is replaced by a Hermite blend from
+    # (46, 0) to (60, 0) whose tangents equal the chord, i.e. the straight segment
+    r = build_route(_gap_network(), ("a", "b", 0), 0.0, ["c"], None)
+    np.testing.assert_allclose(r.points[:, 1], 0.0, atol=1e-12)
+    assert r.length == pytest.approx(106.0, abs=1e-9)
+    assert np.all(np.diff(r.points[:, 0]) > 0) and np.diff(r.s).max() <= 0.5
+    np.testing.assert_allclose(r.points[[0, -1]], [[0.0, 0.0], [106.0, 0.0]], atol=1e-12)
+
+
+def test_a_lateral_gap_is_bridged_smoothly_through_the_hermite_midpoint() -> None:
+    # second lane 6 m on and 2 m aside: the blend runs from (46, 0) to (60, 2) with both
+    # tangents along +x, so it rises monotonically and passes through the midpoint (53, 1)
+    r = build_route(_gap_network(gap_xy=(6.0, 2.0)), ("a", "b", 0), 0.0, ["c"], None)
+    y = r.points[:, 1]
+    assert np.all(np.diff(y) >= -1e-12) and y.min() >= -1e-12 and y.max() <= 2.0 + 1e-12
+    np.testing.assert_allclose(y[r.points[:, 0] <= 46.0], 0.0, atol=1e-12)  # a kept up to 46
+    np.testing.assert_allclose(y[r.points[:, 0] >= 60.0], 2.0, atol=1e-12)  # b kept from 60
+    assert r.distance(np.array([[53.0, 1.0]]), 0.0, r.length)[0] < 1e-3
+    # the joints are smooth: the blend leaves and meets the lanes along +x (by hand, the
+    # first 0.2 m step rises ~0.0012 m: 0.006 rad), and is steepest at its middle, where
+    # dy/du = 3 and dx/du = 21 - chord / 2 = 13.93: atan(3 / 13.93) = 0.2124 rad
+    heading = np.arctan2(*np.diff(r.points, axis=0).T[::-1])
+    bridge = np.flatnonzero(np.abs(heading) > 1e-9)
+    assert r.points[bridge[0], 0] == pytest.approx(46.0) and r.points[
+        bridge[-1] + 1, 0
+    ] == pytest.approx(60.0)
+    assert abs(heading[bridge[0]]) < 0.01 and abs(heading[bridge[-1]]) < 0.01
+    assert np.abs(heading).max() == pytest.approx(0.2124, abs=0.003)
+    assert np.diff(r.s).max() <= 0.5
+
+
+def test_a_bridge_trims_at_most_half_of_a_short_lane() -> None:
+    # 6 m lanes with a 6 m gap: each gives up 3 m (half), not the usual 4
+    r = build_route(_gap_network(lane_m=6.0), ("a", "b", 0), 0.0, ["c"], None)
+    np.testing.assert_allclose(r.points[[0, -1]], [[0.0, 0.0], [18.0, 0.0]], atol=1e-12)
+    assert r.length == pytest.approx(18.0, abs=1e-9)
+    # a is sampled every 0.4 m and cut at its first sample >= 3 m from its end (3.2); b at
+    # its first sample >= 3 m from its start (12 + 3.2); the 12 m blend is sampled 0.2 m apart
+    x = r.points[:, 0]
+    np.testing.assert_allclose(x[:10], [*np.arange(0.0, 3.3, 0.4), 3.4], atol=1e-9)
+    np.testing.assert_allclose(
+        x[-8:], [15.0, 15.2, 15.6, 16.0, 16.4, 16.8, 17.2, 17.6, 18.0][-8:], atol=1e-9
+    )
+
+
+def test_route_errors_name_the_problem() -> None:
+    with pytest.raises(ValueError, match=r"route lane \('a', 'b', 0\): end 100.0 m is not after"):
+        build_route(_network(), ("a", "b", 0), 120.0, ["c", "d"], 50.0)
+    with pytest.raises(ValueError, match=r"route lane \('c', 'd', 0\): end 0.0 m"):
+        build_route(_network(), ("a", "b", 0), 0.0, ["c", "d"], 0.0)
+    # sampled every 1 m, lanes' points lie 0.8 m apart: more than MAX_JUMP_M
+    with pytest.raises(
+        ValueError, match=r"does not connect: a 0.80 m jump at point \d+ \(at most 0.5 m\)"
+    ):
+        build_route(_network(), ("a", "b", 0), 0.0, ["c", "d"], 50.0, step_m=1.0)
+
+
+def test_route_distance_is_to_the_segments_inside_the_window() -> None:
+    r = build_route(_network(), ("a", "b", 0), 0.0, ["c", "d"], 50.0)
+    xy = np.array([[25.0, 4.0], [25.0, -3.0], [-3.0, 4.0], [100.0, 20.0]])
+    d = r.distance(xy, 0.0, r.length)
+    assert d.shape == (4,)
+    # beside the first lane; before its start (to the origin: a 3-4-5 triangle); the
+    # bend's centre, 20 m from every point of the arc
+    np.testing.assert_allclose(d, [4.0, 3.0, 5.0, 20.0], atol=1e-3)
+    # only the route between 60 and 90 m counts: (25, 4) is ~35 m from its start
+    far = r.distance(xy[:1], 60.0, 90.0)[0]
+    assert far == pytest.approx(math.hypot(35.0, 4.0), abs=0.5)
+
+
+def test_tracker_counts_progress_only_inside_the_corridor_and_the_window() -> None:
+    r = build_route(_network(), ("a", "b", 0), 0.0, ["c", "d"], 50.0)
+    tr = RouteTracker(r, corridor_m=4.0, window_back_m=5.0, window_ahead_m=25.0)
+    tr.reset(np.array([0.0, 0.0]))
+    assert tr.update(np.array([10.0, 5.0])) == 0.0  # 5 m off: outside the corridor
+    assert tr.lateral_m == pytest.approx(5.0) and not tr.in_corridor
+    assert tr.update(np.array([10.0, 3.5])) == pytest.approx(10.0)
+    assert tr.in_corridor and tr.heading_rad == pytest.approx(0.0)
+    # 28 m ahead of 10 m is outside the 25 m look-ahead: progress stops at its edge
+    assert 35.0 <= tr.update(np.array([38.0, 0.0])) < 35.5
+    # drive on, round the bend and up the exit straight (heading +y)
+    for x in np.arange(40.0, 100.0, 2.0):
+        tr.update(np.array([x, 0.0]))
+    for a in np.linspace(0.0, math.pi / 2, 10):
+        tr.update(np.array([100.0 + 20.0 * math.sin(a), 20.0 - 20.0 * math.cos(a)]))
+    for y in np.arange(20.0, 70.0, 2.0):
+        tr.update(np.array([120.0, y]))
+    assert tr.heading_rad == pytest.approx(math.pi / 2)
+    # past the end: progress stops at the route's length, completion at 1
+    tr.update(np.array([120.0, 72.0]))  # 2 m beyond the end, inside the corridor
+    assert tr.progress_m == pytest.approx(r.length) and tr.completion() == 1.0
+
+
+def test_completion_with_a_goal_tolerance() -> None:
+    r = build_route(_gap_network(), ("a", "b", 0), 0.0, ["c"], None)  # 106 m, straight
+    tr = RouteTracker(r)
+    tr.reset(np.array([0.0, 0.0]))
+    for x in np.arange(0.0, 51.0, 1.0):
+        tr.update(np.array([x, 0.0]))
+    assert tr.completion() == pytest.approx(50.0 / 106.0)
+    assert tr.completion(goal_tolerance_m=6.0) == pytest.approx(0.5)
+    assert tr.completion(goal_tolerance_m=106.0) == 1.0  # a goal at the start is reached
+    for x in np.arange(51.0, 103.0, 1.0):
+        tr.update(np.array([x, 0.0]))
+    assert tr.completion(goal_tolerance_m=6.0) == 1.0  # within 6 m of the end: done
+    assert tr.completion() < 1.0
+
+
 def _sig(**kw: float | str | None) -> StepSignals:
     base = dict(
         progress_delta_m=1.0,
@@ -112,3 +253,27 @@ def test_termination_replaces_the_step_terms(cause: str, value: float) -> None:
 def test_unknown_termination_is_refused() -> None:
     with pytest.raises(ValueError, match="unknown termination"):
         reward_terms(_sig(termination="teleported"), RewardParams())
+
+
+def test_reward_boundaries_and_signs_by_hand() -> None:
+    w = RewardParams()
+    t = reward_terms(_sig(), w)
+    # a non-terminal step: no termination term; the sum of the hand-computed terms
+    assert t["termination"] == 0.0
+    assert sum(t.values()) == pytest.approx(0.2 + 0.05 * 10.0 / 15.0 + 0.03)
+    # the low-speed penalty applies strictly below 4 m/s
+    assert reward_terms(_sig(speed_mps=4.0), w)["low_speed"] == 0.0
+    assert reward_terms(_sig(speed_mps=3.99), w)["low_speed"] == pytest.approx(-0.04)
+    # braking jerk costs as much as accelerating jerk: 0.03 - 0.6 tanh(100 / 100)
+    for jerk in (100.0, -100.0):
+        assert reward_terms(_sig(jerk_mps3=jerk), w)["jerk"] == pytest.approx(
+            0.03 - 0.6 * math.tanh(1.0)
+        )
+    # heading errors either way cost the same: -0.15 x 0.2 rad
+    for err in (0.2, -0.2):
+        assert reward_terms(_sig(heading_error_rad=err), w)["heading"] == pytest.approx(-0.03)
+    # the lateral factor 1 - 0.5 x 3 / 4 = 0.625 left or right of the centre line
+    for lat in (3.0, -3.0):
+        assert reward_terms(_sig(lateral_offset_m=lat), w)["driving"] == pytest.approx(0.2 * 0.625)
+    # at top speed the speed term is its full weight
+    assert reward_terms(_sig(speed_mps=15.0), w)["speed"] == pytest.approx(0.05)
