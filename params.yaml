@@ -76,6 +76,7 @@ vae:
   val_fraction: 0.1
   checkpoint_every: 1
   device: auto           # auto: CUDA when present
+  cpu_threads: 2         # torch threads on CPU: the model's bytes depend on it, not on the machine
 
 # Driving scenarios on highway-env (simulation = policy = 10 Hz, ContinuousAction).
 scenarios:

@@ -15,6 +15,7 @@ import sys
 import time
 
 import pandas as pd
+import torch
 
 from taec.inputs import InputError, exit_on_input_error, read_parquet_input
 from taec.io import staged_dir, write_csv, write_json
@@ -52,6 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as e:
         return exit_on_input_error(e)
     skills = skills_from_frame(frame)
+    # process-wide, so set here in the entry point: the trained bytes depend on it
+    torch.set_num_threads(params.vae.cpu_threads)
     t0 = time.perf_counter()
     ckpt.parent.mkdir(parents=True, exist_ok=True)
     result = train_vae(

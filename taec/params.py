@@ -333,6 +333,10 @@ class VaeParams(_FloatsAccepted):
     """Epochs between checkpoints (resume points)."""
     device: str = "auto"
     """auto (CUDA when present), cpu or cuda."""
+    cpu_threads: int = Field(2, ge=1)
+    """torch CPU threads for training and the diversity check. The trained bytes depend on
+    it (threads split float sums: 1 and 2 threads differ in the 4th decimal of the metrics),
+    so it is a param, not the machine's core count or ``OMP_NUM_THREADS``."""
 
     @field_validator("latent_dims")
     @classmethod

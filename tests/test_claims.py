@@ -188,7 +188,7 @@ def test_early_success_branches() -> None:
     ("best", "shown", "verdict"),
     [
         (0.65, "65%", "partly"),  # within 30 points of 90 %
-        (0.9 - 0.3, "60%", "partly"),  # exactly 30 points short still counts
+        (0.6, "60%", "partly"),  # exactly 30 points short (0.9 - 0.3 > 0.6 in floats) counts
         (0.55, "55%", "not reproduced"),
     ],
 )
@@ -292,10 +292,10 @@ def test_sac_constant_that_never_arrives_is_slower_and_the_margins_are_inclusive
             # SAC-constant never reaches 90 %: slower; it wobbles (0.1 vs 0); finals 90 vs 27
             _train("highway", "taec", [[0.0, 0.9, 0.9, 0.9, 0.9]]),
             _train("highway", "sac_constant", [[0.0, 0.2, 0.3, 0.2, 0.3]]),
-            # finals 30 % and 15 % (exactly 0.15 apart in floating point) count as close;
-            # both never reach 60 %, so not slower; equal oscillations, so not wobblier
-            _train("roundabout", "taec", [[0.0, 0.3, 0.3, 0.3, 0.3]]),
-            _train("roundabout", "sac_constant", [[0.0, 0.15, 0.15, 0.15, 0.15]]),
+            # finals 25 % and 10 %: exactly 15 points apart counts as close; both never
+            # reach 60 %, so not slower; equal oscillations, so not wobblier
+            _train("roundabout", "taec", [[0.0, 0.25, 0.25, 0.25, 0.25]]),
+            _train("roundabout", "sac_constant", [[0.0, 0.1, 0.1, 0.1, 0.1]]),
         ]
     )
     assert rows[SACC["highway"]] == (
@@ -495,3 +495,131 @@ def test_every_verdict_is_one_of_the_four() -> None:
     df = check_claims(train, _ablation_grid(grid), WINDOW)
     assert len(df) == 17
     assert set(df["verdict"]) <= set(VERDICTS)
+
+
+def test_every_claims_paper_figure_with_runs_present() -> None:
+    # the paper column, in the judged (not "no runs") branch of every claim
+    train = [
+        _train(s, m, [[0.0, 0.5, 0.9, 0.7, 0.9]])
+        for s in EARLY
+        for m in ("taec", "flat_taec", "sac", "sac_constant", "ppo")
+    ]
+    grid = {(10, 5): 0.9, (1, 2): 0.1, (10, 2): 0.5, (20, 2): 0.2, (20, 5): 0.3}
+    df = check_claims(train, _ablation_grid(grid), WINDOW)
+    assert "no runs" not in " ".join(df["measured"])
+    assert list(df["paper"]) == [
+        ">= 90% by ~10k",
+        ">= 90% by ~10k",
+        ">= 60% by ~10k",
+        "~100%",
+        "~100%",
+        "~80%",
+        *["close final; several x the iterations"] * 3,
+        "~0%, worst",
+        "~0%, worst",
+        "< 50%",
+        "< 50%",
+        "< 50%",
+        "best",
+        "poor",
+        "z grows with T",
+    ]
+    # and in the short ("untested") branch of SAC-constant
+    short = [_train("highway", m, [[0.0, 0.9]]) for m in ("taec", "sac_constant")]
+    row = check_claims(short, [], WINDOW).set_index("claim").loc[SACC["highway"]]
+    assert (row["paper"], row["verdict"]) == ("close final; several x the iterations", "untested")
+
+
+def test_converged_success_margins_are_inclusive() -> None:
+    # exactly 10 and 30 points short of 100 %, 10 and 30 short of 80 %
+    rows = _rows(
+        [
+            _train("highway", "taec", [[0.0, 0.0, 0.9, 0.9, 0.9]]),
+            _train("intersection", "taec", [[0.0, 0.0, 0.7, 0.7, 0.7]]),
+            _train("roundabout", "taec", [[0.0, 0.0, 0.5, 0.5, 0.5]]),
+        ]
+    )
+    assert rows[CONVERGED["highway"]][1] == "reproduced"
+    assert rows[CONVERGED["intersection"]][1] == "partly"
+    assert rows[CONVERGED["roundabout"]][1] == "partly"
+    rows = _rows([_train("roundabout", "taec", [[0.0, 0.0, 0.7, 0.7, 0.7]])])
+    assert rows[CONVERGED["roundabout"]][1] == "reproduced"
+
+
+def test_sac_constant_as_fast_but_close_and_wobblier_is_only_partly() -> None:
+    # both reach 90 % at 5,000 (not slower); finals 90 % vs 83 % (close); SAC-constant
+    # wobbles 0.10 vs 0: two of three
+    rows = _rows(
+        [
+            _train("highway", "taec", [[0.0, 0.9, 0.9, 0.9, 0.9]]),
+            _train("highway", "sac_constant", [[0.0, 0.9, 0.8, 0.9, 0.8]]),
+        ]
+    )
+    assert rows[SACC["highway"]] == (
+        "final 83% vs TaEc-RL 90%; 90% at 5,000 vs 5,000 iterations; oscillation 0.10 vs 0.00"
+        " (20,000 iterations)",
+        "partly",
+    )
+
+
+def test_sac_constant_short_scenario_then_the_next_and_two_evaluations_do_not_wobble() -> None:
+    rows = _rows(
+        [
+            # highway: two evaluations each (the second half has one point: no oscillation)
+            _train("highway", "taec", [[0.0, 0.9]]),
+            _train("highway", "sac_constant", [[0.0, 0.5]]),
+            # intersection, judged after the short highway
+            _train("intersection", "taec", [[0.0, 0.9, 0.9, 0.9, 0.9]]),
+            _train("intersection", "sac_constant", [[0.0, 0.9, 0.9, 0.9, 0.9]]),
+        ]
+    )
+    assert rows[SACC["highway"]] == (
+        "final 25% vs TaEc-RL 45%; 90%: TaEc-RL at 5,000, SAC-constant never; oscillation"
+        " 0.00 vs 0.00 (5,000 iterations) (< 20,000)",
+        "untested",
+    )
+    assert rows[SACC["intersection"]][1] == "partly"
+
+
+def test_flat_worst_margins_and_ties() -> None:
+    rows = _rows(
+        [
+            # highway: flat at 10 % in its last three evaluations (their float mean is
+            # 0.10000000000000002), tied with SAC: near zero and (a tie counts) the worst
+            _train("highway", "flat_taec", [[0.0, 0.0, 0.1, 0.1, 0.1]]),
+            _train("highway", "sac", [[0.0, 0.0, 0.1, 0.1, 0.1]]),
+            _train("highway", "taec", [[0.0, 0.9, 0.9, 0.9, 0.9]]),
+            # roundabout: flat exactly 10 %, but PPO 0 %: near zero, not the worst
+            _train("roundabout", "flat_taec", [[0.0, 0.0, 0.1, 0.1, 0.1]]),
+            _train("roundabout", "ppo", [[0.0, 0.0, 0.0, 0.0, 0.0]]),
+        ]
+    )
+    assert rows[FLAT["highway"]] == (
+        "final 10% at 20,000 iterations; others sac 10%, taec 90%",
+        "reproduced",
+    )
+    assert rows[FLAT["roundabout"]] == ("final 10% at 20,000 iterations; others ppo 0%", "partly")
+
+
+@pytest.mark.parametrize(
+    ("finals", "verdict"),
+    [
+        ({(10, 5): 0.75, (20, 5): 0.8}, "reproduced"),  # gap exactly -0.05
+        ({(10, 5): 0.65, (20, 5): 0.8}, "partly"),  # gap exactly -0.15
+    ],
+)
+def test_ablation_best_setting_margins_are_inclusive(
+    finals: dict[tuple[int, int], float], verdict: str
+) -> None:
+    assert _rows([], _ablation_grid(finals))[ABL_BEST][1] == verdict
+
+
+def test_ablation_horizon_one_gap_is_inclusive_and_any_longer_horizon_counts() -> None:
+    rows = _rows([], _ablation_grid({(1, 5): 0.5, (10, 5): 0.6}))  # gap exactly 0.1
+    assert rows[ABL_T1] == ("best T1 50% vs best T>1 60% (20,000 iterations)", "reproduced")
+    # T = 2 is a longer horizon too
+    rows = _rows([], _ablation_grid({(1, 5): 0.2, (2, 5): 0.9}))
+    assert rows[ABL_T1] == ("best T1 20% vs best T>1 90% (20,000 iterations)", "reproduced")
+    # T1 best of all: the longer horizons' best is shown, not T1's
+    rows = _rows([], _ablation_grid({(1, 5): 0.7, (10, 5): 0.6}))
+    assert rows[ABL_T1] == ("best T1 70% vs best T>1 60% (20,000 iterations)", "not reproduced")

@@ -22,9 +22,10 @@ def _sha(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
+def _run(cmd: list[str], cwd: Path, **extra_env: str) -> subprocess.CompletedProcess[str]:
     bindir = str(Path(sys.executable).parent)
     env = dict(os.environ, PATH=bindir + os.pathsep + os.environ["PATH"], PYTHONPATH=str(cwd))
+    env.update(extra_env)
     r = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, f"{cmd} failed:\n{r.stdout}\n{r.stderr}"
     return r
@@ -164,7 +165,14 @@ def test_same_params_give_the_same_library_bytes(repo: Path) -> None:
     metrics += [repo / summary / "metrics.json" for _, summary in _train_cells()]
     metrics.append(repo / "data/report/summary.json")
     before = [_sha(f) for f in files + metrics]
-    _run([sys.executable, "-m", "dvc", "repro", "--force", "--quiet"], repo)
+    # ... whatever thread count the machine offers: the params pin torch's threads
+    # (vae.cpu_threads, train.cpus_per_run), so one thread here must change no byte
+    _run(
+        [sys.executable, "-m", "dvc", "repro", "--force", "--quiet"],
+        repo,
+        OMP_NUM_THREADS="1",
+        MKL_NUM_THREADS="1",
+    )
     assert [_sha(f) for f in files + metrics] == before
 
 

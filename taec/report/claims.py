@@ -37,6 +37,19 @@ _EARLY_BY = 10_000
 # ... and converges to about these.
 _CONVERGED = {"highway": 1.0, "intersection": 1.0, "roundabout": 0.8}
 
+_EPS = 1e-9
+"""Rates are averaged in floating point (three 10 % evaluations average to 0.10000000000000002)
+and thresholds are differences of decimals (0.9 - 0.3 = 0.6000000000000001): a bound is
+met when it is met to within this, so that a rate shown as 60 % passes a 60 % bar."""
+
+
+def _at_least(x: float, bound: float) -> bool:
+    return x >= bound - _EPS
+
+
+def _at_most(x: float, bound: float) -> bool:
+    return x <= bound + _EPS
+
 
 @dataclass(frozen=True)
 class Verdict:
@@ -108,7 +121,7 @@ def _early_success(cells: dict[tuple[str, str], CellRuns], window: int) -> list[
         elif covered < _EARLY_BY:
             v, m = "untested", f"best {_best(cell):.0%} in runs that end at {covered:,} iterations"
         else:
-            v = "partly" if _best(cell) >= target - 0.3 else "not reproduced"
+            v = "partly" if _at_least(_best(cell), target - 0.3) else "not reproduced"
             m = f"never reached {target:.0%} in {covered:,} iterations (best {_best(cell):.0%})"
         out.append(Verdict(label, paper, f"{m} [{_seeds(cell)}]", v))
     return out
@@ -126,9 +139,9 @@ def _converged_success(cells: dict[tuple[str, str], CellRuns], window: int) -> l
         if covered < CONVERGED_ITERATIONS:
             v = "untested"
             m += f" (< {CONVERGED_ITERATIONS:,}: not converged)"
-        elif final >= target - 0.1:
+        elif _at_least(final, target - 0.1):
             v = "reproduced"
-        elif final >= target - 0.3:
+        elif _at_least(final, target - 0.3):
             v = "partly"
         else:
             v = "not reproduced"
@@ -161,9 +174,9 @@ def _sac_constant(cells: dict[tuple[str, str], CellRuns], window: int) -> list[V
         if covered < CONVERGED_ITERATIONS:
             out.append(Verdict(label, paper, m + f" (< {CONVERGED_ITERATIONS:,})", "untested"))
             continue
-        close = abs(fs - ft) <= 0.15
+        close = _at_most(abs(fs - ft), 0.15)
         slower = at_t is not None and (at_s is None or at_s >= 2 * at_t)
-        wobblier = os_ > ot
+        wobblier = os_ > ot + _EPS
         hits = sum((close, slower, wobblier))
         v = "reproduced" if hits == 3 else "partly" if hits else "not reproduced"
         out.append(Verdict(label, paper, m, v))
@@ -179,15 +192,15 @@ def _flat_worst(cells: dict[tuple[str, str], CellRuns], window: int) -> list[Ver
             continue
         others = {m: _final(c, window) for (s, m), c in cells.items() if s == scenario and c.curves}
         final = others.pop("flat_taec")
-        worst = all(final <= f + 1e-9 for f in others.values())
+        worst = all(_at_most(final, f) for f in others.values())
         m = f"final {final:.0%} at {flat.covered_iterations:,} iterations; others " + ", ".join(
             f"{k} {f:.0%}" for k, f in sorted(others.items())
         )
         if flat.covered_iterations < CONVERGED_ITERATIONS:
             v = "untested"
-        elif final <= 0.1 and worst:
+        elif _at_most(final, 0.1) and worst:
             v = "reproduced"
-        elif final <= 0.1 or worst:
+        elif _at_most(final, 0.1) or worst:
             v = "partly"
         else:
             v = "not reproduced"
@@ -208,7 +221,7 @@ def _raw_below_half(cells: dict[tuple[str, str], CellRuns], window: int) -> list
         best = {m: _best(c) for m, c in loaded.items()}
         covered = min(c.covered_iterations for c in loaded.values())
         m = ", ".join(f"{k} best {b:.0%}" for k, b in best.items()) + f" ({covered:,} iterations)"
-        if any(b >= 0.5 for b in best.values()):
+        if any(_at_least(b, 0.5) for b in best.values()):
             v = "not reproduced"  # "stays below" is contradicted at any budget
         elif covered < CONVERGED_ITERATIONS:
             v = "untested"
@@ -233,7 +246,13 @@ def _ablation(ablation: dict[tuple[int, int], CellRuns], window: int) -> list[Ve
     else:
         best_other = max(f for k, f in finals.items() if k != (10, 5))
         gap = finals[(10, 5)] - best_other
-        v = "reproduced" if gap >= -0.05 else "partly" if gap >= -0.15 else "not reproduced"
+        v = (
+            "reproduced"
+            if _at_least(gap, -0.05)
+            else "partly"
+            if _at_least(gap, -0.15)
+            else "not reproduced"
+        )
         out.append(Verdict(label, "best", table + at, "untested" if short else v))
 
     label = "ablation: a horizon of 1 learns poorly"
@@ -243,7 +262,7 @@ def _ablation(ablation: dict[tuple[int, int], CellRuns], window: int) -> list[Ve
         out.append(Verdict(label, "poor", "T1 or longer horizons not run", "untested"))
     else:
         gap = max(longer) - max(t1)
-        v = "reproduced" if gap >= 0.1 else "partly" if gap > 0 else "not reproduced"
+        v = "reproduced" if _at_least(gap, 0.1) else "partly" if gap > _EPS else "not reproduced"
         m = f"best T1 {max(t1):.0%} vs best T>1 {max(longer):.0%}" + at
         out.append(Verdict(label, "poor", m, "untested" if short else v))
 
