@@ -50,6 +50,13 @@ class ClusterUnreachable(RuntimeError):
 class JobCrashed(RuntimeError):
     """A job's process died more often than ``max_retries`` allows."""
 
+    @classmethod
+    def after_retries(cls, job: object, max_retries: int, what: str) -> JobCrashed:
+        """The error for ``job`` whose ``what`` (process, worker) died every try."""
+        return cls(
+            f"job {job!r}: its {what} died {max_retries + 1} time(s) (max_retries = {max_retries})"
+        )
+
 
 def check_reachable(address: str, timeout_s: float = 10.0) -> None:
     """Raise :class:`ClusterUnreachable` unless something accepts a TCP connection at
@@ -109,18 +116,16 @@ def _in_own_process(fn: Callable[..., R], job: J, args: tuple[Any, ...], max_ret
     """``fn(job, *args)`` in a fresh spawned process, started again if the process dies
     (a pool of one per attempt: a dead worker breaks only its own pool)."""
     ctx = multiprocessing.get_context("spawn")  # no fork of a process holding torch threads
+    died: BrokenProcessPool | None = None
     for attempt in range(max_retries + 1):
+        if attempt:
+            print(f"job {job!r}: its process died; retry {attempt}", flush=True)
         with ProcessPoolExecutor(1, mp_context=ctx) as pool:
             try:
                 return pool.submit(fn, job, *args).result()
             except BrokenProcessPool as e:
-                if attempt == max_retries:
-                    raise JobCrashed(
-                        f"job {job!r}: its process died {attempt + 1} time(s)"
-                        f" (max_retries = {max_retries})"
-                    ) from e
-                print(f"job {job!r}: its process died; retry {attempt + 1}", flush=True)
-    raise AssertionError("unreachable")
+                died = e
+    raise JobCrashed.after_retries(job, max_retries, "process") from died
 
 
 def _run_local(
@@ -196,10 +201,7 @@ def _run_ray(
             try:
                 result = ray.get(done[0])
             except ray.exceptions.WorkerCrashedError as e:  # retries ran out
-                crashed = JobCrashed(
-                    f"job {jobs[index[done[0]]]!r}: its worker died {max_retries + 1}"
-                    f" time(s) (max_retries = {max_retries})"
-                )
+                crashed = JobCrashed.after_retries(jobs[index[done[0]]], max_retries, "worker")
                 crashed.__cause__ = e
                 errors.append(crashed)
                 continue

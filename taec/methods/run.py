@@ -176,17 +176,11 @@ class _Workspace:
         if not is_uri(spec.checkpoint_dir):
             return cls(Path(spec.checkpoint_dir), Path(spec.recordings_location))
         scratch = Path(tempfile.mkdtemp(prefix="taec-run-"))
-        ws = cls(
-            scratch / "ckpt",
-            scratch / "ckpt-recordings",
-            CheckpointMirror(scratch / "ckpt", spec.checkpoint_dir),
-            DirMirror(scratch / "ckpt-recordings", spec.recordings_location),
-            scratch,
-        )
-        if ws.checkpoint_mirror is not None and ws.checkpoint_mirror.pull():
-            assert ws.recordings_mirror is not None
-            ws.recordings_mirror.pull()
-        return ws
+        checkpoint = CheckpointMirror(scratch / "ckpt", spec.checkpoint_dir)
+        recordings = DirMirror(scratch / "ckpt-recordings", spec.recordings_location)
+        if checkpoint.pull():  # a published checkpoint names its recordings: pull them too
+            recordings.pull()
+        return cls(scratch / "ckpt", scratch / "ckpt-recordings", checkpoint, recordings, scratch)
 
     def publish(self) -> None:
         """Mirror the recordings, then the checkpoint (which then names them), to storage."""
