@@ -14,6 +14,7 @@ import pytest
 
 from taec.executor import JobCrashed, run_jobs
 from taec.methods.experiment import Cell, run_cell
+from taec.methods.run import _Workspace
 from taec.params import Params
 from taec.vae.model import SkillVAE, VaeConfig
 from tests.helpers import tiny_dict
@@ -57,9 +58,12 @@ def test_an_exception_in_the_job_is_not_retried() -> None:
         run_jobs(_raise, [0], executor="local", max_retries=3)
 
 
-def _kill_when_checkpointed(state: Path, needle: str, killed: list[int]) -> None:
+def _kill_when_checkpointed(
+    state: Path, needle: str, killed: list[int], opened: list[str] | None = None
+) -> None:
     """Wait for ``state`` (a seed's first checkpoint), then SIGKILL the worker process of
-    this test process that has a file open whose path contains ``needle``."""
+    this test process that has a file open whose path contains ``needle`` (appended to
+    ``opened``)."""
     me = psutil.Process()
     deadline = time.monotonic() + 300
     while not state.exists() and time.monotonic() < deadline:
@@ -67,9 +71,12 @@ def _kill_when_checkpointed(state: Path, needle: str, killed: list[int]) -> None
     while not killed and time.monotonic() < deadline:
         for child in me.children(recursive=True):
             try:
-                if any(needle in f.path for f in child.open_files()):
+                held = [f.path for f in child.open_files() if needle in f.path]
+                if held:
                     child.send_signal(signal.SIGKILL)
                     killed.append(child.pid)
+                    if opened is not None:
+                        opened.extend(held)
                     break
             except psutil.Error:
                 continue
@@ -133,9 +140,12 @@ def test_a_killed_seed_resumes_from_storage_in_a_fresh_scratch_directory(tmp_pat
         storage_key="checkpoints/train/highway/taec",
     )
     killed: list[int] = []
+    opened: list[str] = []  # files of the killed try, in its scratch directory
     published = tmp_path / "store/checkpoints/train/highway/taec/seed1/latest.json"
     watcher = threading.Thread(
-        target=_kill_when_checkpointed, args=(published, "taec-run-", killed), daemon=True
+        target=_kill_when_checkpointed,
+        args=(published, "taec-run-", killed, opened),
+        daemon=True,
     )
     watcher.start()
     (result,) = run_cell(cell, params)
@@ -145,3 +155,8 @@ def test_a_killed_seed_resumes_from_storage_in_a_fresh_scratch_directory(tmp_pat
     assert result.curve[-1]["iteration"] == 60
     assert not (tmp_path / "ckpt").exists()  # nothing on the driver's checkpoint path
     assert not any(p.is_file() for p in (tmp_path / "store").rglob("*"))  # cleaned up
+    # the killed try's scratch directory (no `finally` runs after SIGKILL) went too
+    (spec,) = cell.specs(d["train"]["storage"])
+    scratch = _Workspace.scratch_for(spec.checkpoint_dir)
+    assert opened and all(Path(f).is_relative_to(scratch) for f in opened), opened
+    assert not scratch.exists()

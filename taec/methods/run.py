@@ -169,13 +169,23 @@ class _Workspace:
     recordings_mirror: DirMirror | None = None
     scratch: Path | None = None
 
+    @staticmethod
+    def scratch_for(checkpoint_uri: str) -> Path:
+        """The scratch directory on this node of the run checkpointed at ``checkpoint_uri``:
+        named after it, so that a retry after a ``kill -9`` (which no ``finally`` survives)
+        reuses and removes the dead try's directory instead of leaving it behind."""
+        digest = hashlib.sha256(checkpoint_uri.encode()).hexdigest()[:16]
+        return Path(tempfile.gettempdir()) / f"taec-run-{digest}"
+
     @classmethod
     def of(cls, spec: RunSpec) -> _Workspace:
         """Local paths for a local ``checkpoint_dir``; for a URI, a scratch directory on
         this node with the published checkpoint and recordings pulled into it."""
         if not is_uri(spec.checkpoint_dir):
             return cls(Path(spec.checkpoint_dir), Path(spec.recordings_location))
-        scratch = Path(tempfile.mkdtemp(prefix="taec-run-"))
+        scratch = cls.scratch_for(spec.checkpoint_dir)
+        shutil.rmtree(scratch, ignore_errors=True)  # a killed try's leftovers: storage rules
+        scratch.mkdir(parents=True)
         checkpoint = CheckpointMirror(scratch / "ckpt", spec.checkpoint_dir)
         recordings = DirMirror(scratch / "ckpt-recordings", spec.recordings_location)
         if checkpoint.pull():  # a published checkpoint names its recordings: pull them too
