@@ -299,3 +299,29 @@ def test_a_flipped_byte_inside_a_chunk_is_detected(recorded, tmp_path: Path) -> 
         pytest.fail("no byte in the chunk flips silently: nothing here for the CRC to catch")
     with pytest.raises(RecordingError, match="unreadable MCAP"):
         read_mcap(bad)
+
+
+def test_writing_episodes_leaves_no_rerun_threads_behind(recorded, tmp_path: Path) -> None:
+    # rerun#2116: every RecordingStream made from Python kept two threads and ~0.4 MB
+    # after disconnect(); a training run writing one .rrd per episode grew without bound
+    import psutil
+
+    from taec.recording.rerun import resave_rrd, write_rrd
+
+    _, logs = recorded
+    me = psutil.Process()
+    write_rrd(logs[0], tmp_path / "warm.rrd", embed_blueprint=False)  # Rerun's one-off threads
+    before = me.num_threads()
+    for i in range(10):  # as training episodes are written: their files carry no blueprint
+        write_rrd(logs[i % 2], tmp_path / f"{i}.rrd", embed_blueprint=False)
+    assert me.num_threads() <= before, (before, me.num_threads())  # it was before + 20
+    # a file that embeds the blueprint still leaves the blueprint's stream behind (Rerun
+    # has no way to free it; taec.recording.rerun._write_file), the data stream is freed
+    write_rrd(logs[0], tmp_path / "eval.rrd")
+    resave_rrd(tmp_path / "0.rrd", tmp_path / "resaved.rrd")
+    assert me.num_threads() <= before + 2 * 2, (before, me.num_threads())
+    # and the files are whole: each holds its episode, the resaved one all of its source
+    written, resaved = read_rrd(tmp_path / "9.rrd"), read_rrd(tmp_path / "resaved.rrd")
+    assert written.recording_id == logs[1].episode_id
+    assert written.steps["/world/ego"] == set(range(len(logs[1].frames)))
+    assert read_rrd(tmp_path / "0.rrd").rows == resaved.rows

@@ -33,12 +33,14 @@ costs little more than building the arrays.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+import rerun_bindings
 
 from taec.envs.bev import ROUTE
 from taec.recording.episode import EpisodeLog
@@ -230,12 +232,46 @@ def write_rrd(log: EpisodeLog, path: str | Path, embed_blueprint: bool = True) -
     ``embed_blueprint=False`` leaves out the default blueprint (about 75 kB, half of
     a short training episode's file); open such a file with the run's ``taec.rbl``.
     """
-    rec = rr.RecordingStream(APP_ID, recording_id=log.episode_id, send_properties=False)
+    blueprint = default_blueprint() if embed_blueprint else None
+    _write_file(path, log.episode_id, blueprint, functools.partial(_log_episode, log=log))
+
+
+def _write_file(
+    path: str | Path,
+    recording_id: str,
+    blueprint: rrb.Blueprint | None,
+    fill: Callable[[rr.RecordingStream], None],
+) -> None:
+    """Save to ``path`` the recording ``recording_id`` that ``fill`` logs, then release its
+    stream.
+
+    Rerun's Rust SDK keeps every stream made from Python alive after ``disconnect()``
+    (rerun#2116): two threads and about 0.4 MB each, measured with rerun-sdk 0.47, so a
+    training process writing one file per episode grew by 2,000 threads and 440 MB per
+    1,000 episodes. ``rr.init`` sweeps such streams with
+    ``flush_and_cleanup_orphaned_recordings``; these files are written without
+    ``rr.init`` (no global stream), so the sweep is done here, once the last reference
+    to the stream is gone. A file that embeds ``blueprint`` still leaves that blueprint's
+    own stream behind (two threads; the sweep does not reach blueprint streams): only
+    evaluation and preview files embed one, a few hundred per run.
+    """
+    rec = rr.RecordingStream(APP_ID, recording_id=recording_id, send_properties=False)
     # Every row is placed on the episode's own `step` and `sim_time` timelines; Rerun's
     # automatic wall-clock `log_time` and `log_tick` would make equal episodes differ.
     rr.set_log_time_enabled(False, recording=rec)
     rr.set_log_tick_enabled(False, recording=rec)
-    rec.save(str(path), default_blueprint=default_blueprint() if embed_blueprint else None)
+    rec.save(str(path), default_blueprint=blueprint)
+    try:
+        fill(rec)
+        rec.flush()
+    finally:
+        rec.disconnect()
+        del rec  # the stream is now orphaned, and the sweep frees it
+        rerun_bindings.flush_and_cleanup_orphaned_recordings()
+
+
+def _log_episode(rec: rr.RecordingStream, log: EpisodeLog) -> None:
+    """Log every entity of the module docstring's table for ``log`` into ``rec``."""
     rec.send_recording_name(log.episode_id)
     run: dict[str, Any] = {k: v for k, v in log.meta.items() if v is not None}
     run["dt_s"] = log.dt_s
@@ -303,8 +339,6 @@ def write_rrd(log: EpisodeLog, path: str | Path, embed_blueprint: bool = True) -
             rec.set_time("sim_time", duration=f.time_s)
             rec.log(BEV_ENTITY, rr.Tensor(f.bev, dim_names=["channel", "row", "col"]))
             rec.log(BEV_COMPOSITE_ENTITY, rr.SegmentationImage(bev_composite(f.bev)))
-    rec.flush()
-    rec.disconnect()
 
 
 def _bev_rows(chunk: Any) -> list[tuple[int, Any, np.ndarray]]:
@@ -335,10 +369,11 @@ def resave_rrd(src: str | Path, dst: str | Path) -> None:
     reader = RrdReader(str(src))
     store = reader.recordings()[0]
     chunks = list(reader.stream(store=store))
-    rec = rr.RecordingStream(APP_ID, recording_id=store.recording_id, send_properties=False)
-    rr.set_log_time_enabled(False, recording=rec)
-    rr.set_log_tick_enabled(False, recording=rec)
-    rec.save(str(dst), default_blueprint=default_blueprint())
+    _write_file(dst, store.recording_id, default_blueprint(), lambda rec: _resend(rec, chunks))
+
+
+def _resend(rec: rr.RecordingStream, chunks: list[Any]) -> None:
+    """Send ``chunks`` (read from a file) into ``rec``, with a BEV composite if they lack one."""
     rec.send_chunks(chunks)
     if not any(str(c.entity_path) == f"/{BEV_COMPOSITE_ENTITY}" for c in chunks):
         bev_chunks = [c for c in chunks if str(c.entity_path) == f"/{BEV_ENTITY}"]
@@ -349,5 +384,3 @@ def resave_rrd(src: str | Path, dst: str | Path) -> None:
             rec.set_time("step", sequence=step)
             rec.set_time("sim_time", duration=sim_time)
             rec.log(BEV_COMPOSITE_ENTITY, rr.SegmentationImage(bev_composite(img)))
-    rec.flush()
-    rec.disconnect()
