@@ -277,3 +277,122 @@ def test_reward_boundaries_and_signs_by_hand() -> None:
         assert reward_terms(_sig(lateral_offset_m=lat), w)["driving"] == pytest.approx(0.2 * 0.625)
     # at top speed the speed term is its full weight
     assert reward_terms(_sig(speed_mps=15.0), w)["speed"] == pytest.approx(0.05)
+
+
+# Cases written for the survivors of `make mutate` (docs/measured/mutation/): each pins a
+# boundary or a choice that the tests above left free.
+
+
+def test_route_distance_at_the_ends_of_its_window() -> None:
+    r = build_route(_network(), ("a", "b", 0), 0.0, ["c", "d"], 50.0)
+    # past the window's last point (the first route point at or beyond 90 m) the distance
+    # is to that point, not to the line through its segment
+    last = r.points[np.searchsorted(r.s, 90.0)]
+    assert last[0] == pytest.approx(90.0, abs=0.4)
+    assert r.distance(np.array([[95.0, 0.0]]), 60.0, 90.0)[0] == pytest.approx(95.0 - last[0])
+    # a window reaching past the route's end ends at its end point (120, 70)
+    beyond = np.array([[120.0, 73.0], [123.0, 70.0]])
+    np.testing.assert_allclose(r.distance(beyond, r.length - 5.0, r.length + 10.0), [3.0, 3.0])
+    # a window before the start measures to the first segment; one inside a single
+    # segment (10.0..10.4 m) measures to that segment only
+    assert r.distance(np.array([[-3.0, 4.0]]), -10.0, -5.0)[0] == pytest.approx(5.0)
+    assert r.distance(np.array([[30.0, 0.0]]), 10.1, 10.2)[0] == pytest.approx(19.6)
+
+
+def test_route_continues_on_the_lane_that_starts_where_the_last_one_ends() -> None:
+    # after a lane ending at (100, 4): lanes starting 1.5 m to either side, one starting a
+    # metre early on the same line (it passes through the end point), and the one that
+    # starts exactly there (lane 2)
+    net = RoadNetwork()
+    net.add_lane("a", "b", StraightLane([0.0, 4.0], [100.0, 4.0]))
+    net.add_lane("b", "c", StraightLane([99.0, 4.0], [200.0, 4.0]))
+    net.add_lane("b", "c", StraightLane([100.0, 2.5], [200.0, 2.5]))
+    net.add_lane("b", "c", StraightLane([100.0, 4.0], [200.0, 4.0]))
+    net.add_lane("b", "c", StraightLane([100.0, 5.5], [200.0, 5.5]))
+    r = build_route(net, ("a", "b", 0), 0.0, ["c"], None)
+    assert r.lanes == (("a", "b", 0), ("b", "c", 2))
+
+
+def test_route_samples_each_lane_piece_evenly_from_its_start() -> None:
+    # 30..100 m of the first lane: ceil(70 / 0.4) = 175 steps of exactly 0.4 m
+    r = build_route(_network(), ("a", "b", 0), 30.0, ["c", "d"], 25.0)
+    first = r.points[:, 1] == 0.0
+    np.testing.assert_allclose(r.points[first, 0], np.linspace(30.0, 100.0, 176))
+    # a piece shorter than one step is its two ends
+    short = build_route(_network(), ("a", "b", 0), 99.7, [], None)
+    np.testing.assert_allclose(short.points, [[99.7, 0.0], [100.0, 0.0]])
+
+
+def test_lanes_half_a_metre_apart_are_joined_without_a_bridge() -> None:
+    # a gap of exactly MAX_JUMP_M is a step of the route, not a gap to blend
+    r = build_route(_gap_network(gap_xy=(0.5, 0.0)), ("a", "b", 0), 0.0, ["c"], None)
+    x = r.points[:, 0]
+    np.testing.assert_allclose(x[x <= 50.0], np.linspace(0.0, 50.0, 126))
+    np.testing.assert_allclose(x[x >= 50.5], np.linspace(50.5, 100.5, 126))
+    assert len(x) == 252 and r.length == pytest.approx(100.5)
+
+
+def test_bridge_cuts_each_polyline_by_its_own_trim_and_follows_their_directions() -> None:
+    from taec.envs.route import _bridge
+
+    # a: x = 0..10 on y = 3 with (6, 3) pushed to (6, 4); b: x = 14..24 on y = 3 with
+    # (17, 3) pushed to (17, 2). a loses the 2.5 m before its end: cut at its first point
+    # past 10.83 - 2.5 = 8.33 m of arc, (8, 3); b loses 0.5 m: cut at (15, 3). The cuts'
+    # directions, from the points just before (7, 3) and just after (16, 3), are +x, so
+    # the blend is the straight segment from (8, 3) to (15, 3), sampled
+    # ceil(2.5 * 7 / 0.5) = 35 times
+    a = np.column_stack([np.arange(11.0), np.full(11, 3.0)])
+    a[6, 1] = 4.0
+    b = np.column_stack([np.arange(14.0, 25.0), np.full(11, 3.0)])
+    b[3, 1] = 2.0
+    head, rest = _bridge(a, b, 2.5, 0.5, 0.5)
+    np.testing.assert_array_equal(head[:8], a[:8])
+    np.testing.assert_allclose(head[8:], np.column_stack([8.0 + 0.2 * np.arange(35), [3.0] * 35]))
+    np.testing.assert_array_equal(rest, b[1:])
+    # two-point polylines 0.4 m apart: neither can lose more than half of itself, so the
+    # blend joins a's end (0.6, 0) to b's start (1.0, 0) in the fewest samples, three
+    a, b = np.array([[0.0, 0.0], [0.6, 0.0]]), np.array([[1.0, 0.0], [1.6, 0.0]])
+    head, rest = _bridge(a, b, 4.0, 4.0, 0.5)
+    np.testing.assert_allclose(head, [[0.0, 0.0], [0.6, 0.0], [0.8, 0.0]])
+    np.testing.assert_array_equal(rest, b)
+
+
+def test_tracker_window_edges_corridor_boundary_and_a_near_goal() -> None:
+    r = build_route(_network(), ("a", "b", 0), 0.0, ["c", "d"], 50.0)  # points 0.4 m apart
+    tr = RouteTracker(r, corridor_m=4.0, window_back_m=5.0, window_ahead_m=25.0)
+    tr.reset(np.array([0.0, 0.0]))
+    assert tr.update(np.array([10.0, 4.0])) == pytest.approx(10.0)  # exactly on the edge
+    tr.update(np.array([20.0, 0.0]))
+    # 5.5 m behind: the window starts at the last point before 20 - 5 = 15 m, (14.8, 0),
+    # and the distance is to that point
+    assert tr.update(np.array([14.5, 1.0])) == pytest.approx(20.0)
+    assert tr.lateral_m == pytest.approx(math.hypot(0.3, 1.0))
+    # a goal 0.5 m from the start: 0.2 m is 40 % of the way
+    near = RouteTracker(r)
+    near.reset(np.array([0.2, 0.0]))
+    assert near.completion(goal_tolerance_m=r.length - 0.5) == pytest.approx(0.4)
+
+
+def _half_metre_network(second_m: float) -> RoadNetwork:
+    """A 1 m lane then a ``second_m`` lane on y = 0 (their samples are exact floats)."""
+    net = RoadNetwork()
+    net.add_lane("a", "b", StraightLane([0.0, 0.0], [1.0, 0.0]))
+    net.add_lane("b", "c", StraightLane([1.0, 0.0], [1.0 + second_m, 0.0]))
+    return net
+
+
+def test_route_error_names_the_first_jump() -> None:
+    # step 0.703125 m samples pieces at most 0.8 * step = 0.5625 m apart: the 1 m lane at
+    # 0.5 m (no jump), the 2.25 m lane at 0.5625 m: the first jump is from point 2, (1, 0)
+    with pytest.raises(ValueError, match=r"a 0.56 m jump at point 2 \("):
+        build_route(_half_metre_network(2.25), ("a", "b", 0), 0.0, ["c"], None, step_m=0.703125)
+
+
+def test_tracker_window_includes_the_segment_that_starts_at_its_edge() -> None:
+    # samples every 0.5 m exactly (step 0.625): with a 2 m look-ahead from 0 the window's
+    # edge is the point at 2.0 m, and the segment from it (to 2.5 m) is searched too
+    r = build_route(_half_metre_network(7.0), ("a", "b", 0), 0.0, ["c"], None, step_m=0.625)
+    np.testing.assert_array_equal(r.s[:6], [0.0, 0.5, 1.0, 1.5, 2.0, 2.5])
+    tr = RouteTracker(r, window_back_m=1.0, window_ahead_m=2.0)
+    tr.reset(np.array([0.0, 0.0]))
+    assert tr.update(np.array([3.0, 0.0])) == 2.5
