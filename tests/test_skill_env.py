@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from gymnasium import spaces
 
 from taec.envs.scenarios import make_scenario
 from taec.kinematics import Bicycle
@@ -231,3 +233,125 @@ def test_skills_at_the_limits_replay_exactly_in_stock_highway_env(
     np.testing.assert_allclose(got[:, :2], states[:, :2], atol=1e-4, err_msg=what)
     np.testing.assert_allclose(got[:, 2], states[:, 2], atol=1e-5, err_msg=what)
     np.testing.assert_allclose(got[:, 3], states[:, 3], atol=1e-5, err_msg=what)
+
+
+# Cases written for the survivors of `make mutate` (docs/measured/mutation/).
+
+
+class _ActionLog(gym.Wrapper):
+    """Below a skill wrapper: logs each action the env is given, and the decoded plan
+    pending (:data:`~taec.recording.episode.PLAN_ATTR`, as for the recorder) at that step."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.actions: list[np.ndarray] = []
+        self.plans: list[object] = []
+        self.pending_plan: object = None
+
+    def step(self, action):  # type: ignore[no-untyped-def]
+        self.actions.append(action)
+        self.plans.append(self.pending_plan)
+        return self.env.step(action)
+
+
+def test_the_env_gets_controls_of_its_own_space_and_the_recorder_the_plan(env) -> None:  # type: ignore[no-untyped-def]
+    p = _params()
+    vae = _vae(p)
+    log = _ActionLog(env)
+    w = LatentSkillWrapper(gym.Wrapper(log), vae, latent_box=2.0)  # the plan goes two down
+    assert w.last_plan is None  # nothing decided yet
+    assert not any(q.requires_grad for q in vae.parameters())  # the decoder is frozen
+    w.reset(seed=0)
+    _, _, _, _, info = w.step(np.full(5, 0.3))  # a float64 action, as numpy callers pass
+    assert len(log.actions) == 10
+    assert all(env.action_space.contains(a) for a in log.actions)  # float32, in [-1, 1]
+    assert log.plans[0] is w.last_plan is info["skill_plan_world"]
+    bike = Bicycle.from_params(p.vehicle)
+    scale = np.array([bike.accel_max_mps2, bike.steer_max_rad])
+    controls = info["skill_controls"]
+    assert controls.dtype == np.float64 and controls.shape == (10, 2)
+    np.testing.assert_allclose(controls, np.array(log.actions) * scale, rtol=1e-6)
+    assert w.decode(np.full(5, 0.3))[1].dtype == np.float64
+    log.actions.clear()
+    rep = ActionRepeatWrapper(log, 1)  # one step per decision is allowed
+    rep.reset(seed=0)
+    rep.step(np.array([0.2, -0.1]))  # float64
+    assert len(log.actions) == 1 and env.action_space.contains(log.actions[0])
+
+
+def test_decoding_clamps_the_ego_speed_to_the_decoders_range(env) -> None:  # type: ignore[no-untyped-def]
+    vae = _vae(_params())
+    w = LatentSkillWrapper(env, vae, latent_box=2.0)
+    env.reset(seed=0)
+    a = np.full(5, 0.4)
+    z = torch.tensor(2.0 * a, dtype=torch.float32)[None]
+    top = vae.config.bicycle.speed_max_mps
+    for speed, v0 in [(-2.0, 0.0), (0.0, 0.0), (top + 5.0, top)]:
+        env.ego.speed = speed
+        want, _ = vae.decode(z, torch.tensor([v0]))
+        np.testing.assert_allclose(w.decode(a)[0], want[0].numpy(), atol=1e-6)
+    env.reset(seed=0)
+
+
+def test_wrapper_arguments_are_checked_with_their_accepted_values(env) -> None:  # type: ignore[no-untyped-def]
+    vae = _vae(_params())
+    for bad in (0, 11):
+        with pytest.raises(ValueError, match=r"^execute_steps must be in \[1, 10\]$"):
+            LatentSkillWrapper(env, vae, latent_box=2.0, execute_steps=bad)
+    with pytest.raises(ValueError, match=r"^repeat must be >= 1$"):
+        ActionRepeatWrapper(env, 0)
+
+
+def test_a_vae_for_another_vehicle_is_refused_with_every_difference() -> None:
+    from taec.methods.skill_env import check_skill_env
+
+    p = _params()
+    vae = _vae(p)  # trained (here: built) for params.yaml's vehicle
+    check_skill_env(vae, p)  # the same vehicle: accepted
+    other = p.vehicle.model_copy(update={"speed_max_mps": 10.0, "accel_max_mps2": 4.0})
+    with pytest.raises(ValueError) as err:
+        check_skill_env(vae, p.model_copy(update={"vehicle": other}))
+    have = vae.config.bicycle
+    assert str(err.value) == (
+        "the skill VAE T10_z5 was trained for another vehicle: "
+        f"speed_max_mps {have.speed_max_mps} (model) vs 10.0 (params); "
+        f"accel_max_mps2 {have.accel_max_mps2} (model) vs 4.0 (params)"
+        " (rebuild it: dvc repro vae@10-5)"
+    )
+
+
+class _Counter(gym.Env):
+    """An env without reward terms: step k returns reward k / 2."""
+
+    observation_space = spaces.Box(-np.inf, np.inf, shape=(1,), dtype=np.float32)
+    action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+    def reset(self, *, seed=None, options=None):  # type: ignore[no-untyped-def]
+        super().reset(seed=seed)
+        self.n = 0
+        return np.zeros(1, dtype=np.float32), {}
+
+    def step(self, action):  # type: ignore[no-untyped-def]
+        self.n += 1
+        return np.array([self.n], dtype=np.float32), 0.5 * self.n, False, False, {}
+
+
+def test_a_skill_over_an_env_without_reward_terms_sums_its_rewards() -> None:
+    w = ActionRepeatWrapper(_Counter(), 3)
+    w.reset(seed=0)
+    _, r, term, trunc, info = w.step(np.zeros(2, dtype=np.float32))
+    assert r == 0.5 + 1.0 + 1.5 and not (term or trunc)
+    assert info["skill_steps"] == 3 and info["skill_reward_terms"] == {}
+
+
+def test_skill_to_world_rotates_and_translates_by_hand() -> None:
+    from taec.methods.skill_env import skill_to_world
+
+    # ego at (10, 5) heading +y: the skill's +x is the world's +y, its +y the world's -x
+    states = np.array([[0.0, 0.0, 0.0, 7.0], [2.0, 1.0, 0.25, 8.0]], dtype=np.float32)
+    out = skill_to_world(states, 10.0, 5.0, np.pi / 2)
+    assert out.dtype == np.float64
+    np.testing.assert_allclose(
+        out, [[10.0, 5.0, np.pi / 2, 7.0], [9.0, 7.0, np.pi / 2 + 0.25, 8.0]], atol=1e-7
+    )
+    np.testing.assert_array_equal(states[1], np.float32([2.0, 1.0, 0.25, 8.0]))  # untouched
