@@ -82,3 +82,11 @@ def test_evaluation_seeds_are_fixed_and_above_training_seeds() -> None:
     assert eval_seeds(3) == [EVAL_SEED_OFFSET, EVAL_SEED_OFFSET + 1, EVAL_SEED_OFFSET + 2]
     assert EVAL_SEED_OFFSET == 1_000_000 and eval_seeds(2, offset=5) == [5, 6]
     assert eval_seeds(0) == []
+
+
+def test_an_action_at_the_saturation_mark_counts_and_one_decision_is_the_whole() -> None:
+    # seed 9 is one decision: |a| = 0.99 exactly is saturated, so 1 of 1 decisions
+    out = evaluate(_Scripted(), lambda obs: np.array([0.99, 0.0]), [9], gamma=1.0)
+    assert out["saturation"] == 1.0 and out["mean_decisions"] == 1.0
+    out = evaluate(_Scripted(), lambda obs: np.array([0.0, -0.989]), [9], gamma=1.0)
+    assert out["saturation"] == 0.0

@@ -161,6 +161,9 @@ def test_wilson_interval_known_values() -> None:
     lo, hi = wilson_interval(9, 10)
     assert (lo, hi) == pytest.approx((0.5958, 0.9821), abs=1e-4)
     assert all(np.isnan(wilson_interval(0, 0)))
+    # one episode, a success: centre (1 + z^2/2) / (1 + z^2) = 0.6033, half-width
+    # z / (1 + z^2) * sqrt(z^2 / 4) = 0.3967
+    assert wilson_interval(1, 1) == pytest.approx((0.2065, 1.0), abs=1e-4)
     # more episodes, narrower interval
     assert np.diff(wilson_interval(30, 60)) < np.diff(wilson_interval(10, 20))
 
@@ -177,7 +180,12 @@ def test_final_and_thresholds(synthetic: Path) -> None:
     # 0.95 over 2 seeds x 2 evaluations x 10 episodes = 38 of 40
     assert final.loc["highway/taec", "success_lo"] == pytest.approx(wilson_interval(38, 40)[0])
     assert final.loc["highway/sac_constant", "final_iteration"] == 20
-    thr = threshold_table(cells, [0.6, 0.9]).set_index(["cell", "threshold"])
+    # completion is success + 0.1 (at most 1): seed finals (1.0, 1.0) and (0.9, 1.0)
+    assert final.loc["highway/taec", "completion_mean"] == pytest.approx(0.975)
+    assert final.loc["highway/taec", "completion_std"] == pytest.approx(0.025)
+    thr = threshold_table(cells, [0.6, 0.9])
+    assert str(thr["iteration"].dtype) == "Int64"  # whole iterations, <NA> for never
+    thr = thr.set_index(["cell", "threshold"])
     assert thr.loc[("highway/taec", 0.6), "iteration"] == 10  # seed mean exactly 0.6
     assert thr.loc[("highway/taec", 0.9), "iteration"] == 20
     assert thr.loc[("highway/taec", 0.9), "wall_time_s"] == pytest.approx(60.0)
