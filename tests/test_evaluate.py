@@ -90,3 +90,10 @@ def test_an_action_at_the_saturation_mark_counts_and_one_decision_is_the_whole()
     assert out["saturation"] == 1.0 and out["mean_decisions"] == 1.0
     out = evaluate(_Scripted(), lambda obs: np.array([0.0, -0.989]), [9], gamma=1.0)
     assert out["saturation"] == 0.0
+
+
+def test_no_seeds_is_an_error_not_a_rate_of_zero() -> None:
+    env = _Scripted()
+    with pytest.raises(ValueError, match=r"^evaluate needs at least one seed \(train\.eval_episodes >= 1\)$"):
+        evaluate(env, lambda obs: np.zeros(2), [])
+    assert env.seeds == []  # nothing was run

@@ -36,7 +36,10 @@ def evaluate(
     should approach) and, when ``value(obs)`` is given, ``initial_value`` (its mean over
     the episodes' first observations). The env's ``info`` must carry ``termination`` and
     ``road_completion`` (every wrapper in :mod:`taec.methods.skill_env` passes them through).
+    Raises ``ValueError`` for no seeds: a rate over no episodes is undefined.
     """
+    if len(seeds) == 0:
+        raise ValueError("evaluate needs at least one seed (train.eval_episodes >= 1)")
     ends: list[str | None] = []
     completion, returns, discounted, steps, decisions, values = [], [], [], [], [], []
     saturated = 0
@@ -61,19 +64,19 @@ def evaluate(
         discounted.append(disc)
         steps.append(n)
         decisions.append(k)
-    e = max(len(ends), 1)
+    e = len(ends)
     out = {
         "success_rate": sum(x == "success" for x in ends) / e,
-        "road_completion": float(np.mean(completion)) if completion else 0.0,
+        "road_completion": float(np.mean(completion)),
         "crash_rate": sum(x == "crash" for x in ends) / e,
         "off_road_rate": sum(x == "off_road" for x in ends) / e,
         "timeout_rate": sum(x == "timeout" for x in ends) / e,
-        "mean_return": float(np.mean(returns)) if returns else 0.0,
-        "mean_env_steps": float(np.mean(steps)) if steps else 0.0,
-        "mean_decisions": float(np.mean(decisions)) if decisions else 0.0,
-        "saturation": saturated / max(sum(decisions), 1),
-        "discounted_return": float(np.mean(discounted)) if discounted else 0.0,
+        "mean_return": float(np.mean(returns)),
+        "mean_env_steps": float(np.mean(steps)),
+        "mean_decisions": float(np.mean(decisions)),
+        "saturation": saturated / sum(decisions),
+        "discounted_return": float(np.mean(discounted)),
     }
     if value is not None:
-        out["initial_value"] = float(np.mean(values)) if values else 0.0
+        out["initial_value"] = float(np.mean(values))
     return out
