@@ -94,6 +94,7 @@ def test_an_action_at_the_saturation_mark_counts_and_one_decision_is_the_whole()
 
 def test_no_seeds_is_an_error_not_a_rate_of_zero() -> None:
     env = _Scripted()
-    with pytest.raises(ValueError, match=r"^evaluate needs at least one seed \(train\.eval_episodes >= 1\)$"):
+    message = r"^evaluate needs at least one seed \(train\.eval_episodes >= 1\)$"
+    with pytest.raises(ValueError, match=message):
         evaluate(env, lambda obs: np.zeros(2), [])
     assert env.seeds == []  # nothing was run
