@@ -69,12 +69,15 @@ def test_a_protocol_file_beside_the_results_changes_params_and_estimates(tmp_pat
     base = c.campaign_params(tmp_path)  # no protocol.yaml: the campaign-10k protocol
     assert base["methods"]["sac"]["train_freq"] == 1
     (tmp_path / "protocol.yaml").write_text(
-        "overrides: {methods.sac.train_freq: 4}\nminutes: {taec: 99.0}\n"
+        "overrides: {methods.sac.train_freq: 4}\nminutes: {taec: 99.0, highway/taec: 150}\n"
     )
     p = Params.model_validate(c.campaign_params(tmp_path))
     assert p.methods.sac.train_freq == 4 and p.train.iterations == 10_000
-    job = next(j for j in c.jobs(c.campaign_params(tmp_path)) if j.method == "taec")
-    assert c._minutes(job, tmp_path) == 99.0
+    taec = [j for j in c.jobs(c.campaign_params(tmp_path)) if j.method == "taec"]
+    by_scenario = {j.scenario: c._minutes(j, tmp_path) for j in taec if j.kind == "train"}
+    assert by_scenario == {"highway": 150.0, "roundabout": 99.0, "intersection": 99.0}
+    t10 = next(j for j in taec if j.kind == "ablation" and j.horizon == 10)  # on the highway
+    assert c._minutes(t10, tmp_path) == pytest.approx(150.0 / c.MINUTES["taec"] * 37.0)
     assert "-S 'methods.sac.train_freq=4'" in c.flags(tmp_path)
 
 

@@ -162,11 +162,16 @@ def _done(job: Job, results: Path) -> bool:
 
 
 def _minutes(job: Job, results: Path = HERE) -> float:
+    """Estimated minutes of ``job``: a ``scenario/method`` entry of the minutes
+    (``highway/taec``: the highway simulates 3-4x slower a step than the roundabout) before
+    a ``method`` one; ablation cells scale the TaEc-RL horizon table by their scenario's
+    ``taec`` entry."""
     minutes = protocol(results)[1]
     if job.kind == "ablation":
-        scale = minutes.get("taec", MINUTES["taec"]) / MINUTES["taec"]
+        taec = minutes.get(f"{job.scenario}/taec", minutes.get("taec", MINUTES["taec"]))
+        scale = taec / MINUTES["taec"]
         return scale * MINUTES_PER_HORIZON.get(job.horizon, 37.0 * job.horizon / 10)
-    return minutes.get(job.method, 37.0)
+    return minutes.get(f"{job.scenario}/{job.method}", minutes.get(job.method, 37.0))
 
 
 def flags(results: Path = HERE) -> str:
