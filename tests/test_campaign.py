@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import importlib.util
+import re
 import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 from taec.params import Params
 from tests.helpers import REPO
@@ -99,3 +101,19 @@ def test_stages_import_the_campaigns_own_checkout(tmp_path: Path) -> None:
     script.write_text("import taec, pathlib; print(pathlib.Path(taec.__file__).parent)\n")
     c._stage([str(script)], log)
     assert log.read_text().strip() == str(c.REPO / "taec")
+
+
+def test_the_c3_protocol_and_its_flags_say_the_pre_issue_14_space() -> None:
+    c = _campaign()
+    results = REPO / "docs/measured/campaign-c3"
+    p = c.campaign_params(results)
+    assert p["speed_profile"]["past_path_end"] == "drop"
+    assert p["speed_profile"]["ramp_delays_s"] is None
+    assert Params.model_validate(p).methods.sac.updates_per_decision(1) == 1.0
+    # each -S value, read as DVC reads it (YAML), gives the campaign's params back
+    for flag in re.findall(r"-S '([^']*)'", c.flags(results)):
+        key, value = flag.split("=", 1)
+        node = p
+        for part in key.split("."):
+            node = node[part]
+        assert yaml.safe_load(value) == node, key

@@ -177,8 +177,8 @@ def _minutes(job: Job, results: Path = HERE) -> float:
 def flags(results: Path = HERE) -> str:
     """The ``-S`` flags of the one-command campaign."""
 
-    def text(v: object) -> str:
-        return json.dumps(v).replace(" ", "") if isinstance(v, list) else str(v)
+    def text(v: object) -> str:  # as DVC reads a -S value, YAML: null, not "None"
+        return json.dumps(v).replace(" ", "") if isinstance(v, list | None) else str(v)
 
     return " ".join(f"-S '{k}={text(v)}'" for k, v in protocol(results)[0].items())
 

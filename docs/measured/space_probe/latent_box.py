@@ -45,7 +45,8 @@ def main() -> None:
         fast = keep & (end[:, 3] > v0 - 0.5)
         print(
             f"v0 {v0:4.1f} m/s: lane-keeping {keep.mean():5.1%}, not slower {fast.mean():5.1%};"
-            f" z = 0 -> x {zero[0]:.2f} y {zero[1]:+.2f} h {np.degrees(zero[2]):+.1f} v {zero[3]:.2f}"
+            f" z = 0 -> x {zero[0]:.2f} y {zero[1]:+.2f} h {np.degrees(zero[2]):+.1f}"
+            f" v {zero[3]:.2f}"
         )
     a = torch.rand(n, d, generator=gen) * 2 - 1
     step = torch.randn(n, d, generator=gen)
