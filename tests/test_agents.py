@@ -208,3 +208,15 @@ def test_a_decoder_for_another_vehicle_is_refused(setting) -> None:  # type: ign
     with pytest.raises(ValueError, match=r"dvc repro vae@10-5"):
         make_agent("taec", env, other, p, seed=0, device="cpu")
     method_env("taec", env, vae, p)  # the matching decoder passes
+
+
+@pytest.mark.parametrize("method", ["taec", "flat_taec", "sac", "sac_constant"])
+def test_every_sac_method_takes_the_encoder_loss(setting, method: str) -> None:  # type: ignore[no-untyped-def]
+    p, vae, env = setting
+    assert make_agent(method, env, vae, p, seed=0, device="cpu").model.encoder_loss == "actor"  # type: ignore[attr-defined]
+    sac = p.methods.sac.model_copy(update={"encoder_loss": "critic"})
+    q = p.model_copy(update={"methods": p.methods.model_copy(update={"sac": sac})})
+    model = make_agent(method, env, vae, q, seed=0, device="cpu").model
+    assert model.encoder_loss == "critic"  # type: ignore[attr-defined]
+    held = {w for g in model.critic.optimizer.param_groups for w in g["params"]}  # type: ignore[attr-defined]
+    assert set(model.actor.features_extractor.parameters()) <= held  # type: ignore[attr-defined]

@@ -225,6 +225,7 @@ def test_cli_validates(tmp_path: Path) -> None:
         ("methods", {"sac": {"gamma_step": 1.5}}, ["methods.sac.gamma_step", "less"]),
         ("methods", {"sac": {"train_freq": 0}}, ["methods.sac.train_freq", "greater"]),
         ("methods", {"sac": {"gradient_steps": 0}}, ["methods.sac.gradient_steps", "greater"]),
+        ("methods", {"sac": {"encoder_loss": "both"}}, ["methods.sac.encoder_loss", "'critic'"]),
         ("train", {"n_envs": 0}, ["train.n_envs", "greater than or equal to 1"]),
         ("report", {"iteration_budgets": [5000, 2500]}, ["report.iteration_budgets", "increasing"]),
         ("report", {"wall_time_budgets_s": [0]}, ["report.wall_time_budgets_s", "positive"]),

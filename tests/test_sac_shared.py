@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -36,7 +37,7 @@ class _RandomBev(gym.Env):
         return self.observation_space.sample(), float(np.sum(action)), False, False, {}
 
 
-def _model(cls: type[SAC]) -> SAC:
+def _model(cls: type[SAC], **extra: Any) -> SAC:
     kwargs = {
         "features_extractor_class": BevSpeedExtractor,
         "features_extractor_kwargs": {"features_dim": 16},
@@ -53,7 +54,21 @@ def _model(cls: type[SAC]) -> SAC:
         policy_kwargs=kwargs,
         seed=0,
         device="cpu",
+        **extra,
     )
+
+
+def _fill(*models: SAC) -> None:
+    """The same 64 random transitions into each model's replay buffer."""
+    rng = np.random.default_rng(0)
+    for _ in range(64):
+        o, nxt = (
+            {"bev": rng.integers(0, 256, (1, 5, 32, 32), dtype=np.uint8), "speed": np.ones((1, 1))}
+            for _ in range(2)
+        )
+        act, rew, done = rng.uniform(-1, 1, (1, 3)), rng.normal(size=1), rng.random(1) < 0.1
+        for m in models:
+            m.replay_buffer.add(o, nxt, act, rew, done, [{}])  # type: ignore[union-attr]
 
 
 def test_update_equals_sb3_sac() -> None:
@@ -116,3 +131,55 @@ def test_preprocess_batch_equals_sb3_and_leaves_the_batch_alone() -> None:
             assert torch.equal(ours[key], sb3[key]), key
     for key, value in batch.items():
         assert torch.equal(value, before[key])
+
+
+def _encoder_moves(model: SAC, frozen: str) -> bool:
+    """Train ``model`` 5 steps with the ``frozen`` ("actor" or "critic") optimiser's
+    learning rate at 0; return whether the shared encoder's weights changed."""
+    model.set_logger(configure(None, []))
+    model._update_learning_rate = lambda optimizers: None  # type: ignore[method-assign]
+    optimizer = model.actor.optimizer if frozen == "actor" else model.critic.optimizer
+    for group in optimizer.param_groups:
+        group["lr"] = 0.0
+    before = [q.detach().clone() for q in model.actor.features_extractor.parameters()]
+    np.random.seed(1)  # noqa: NPY002  (SB3 samples the buffer with it)
+    torch.manual_seed(1)
+    model.train(gradient_steps=5, batch_size=16)
+    after = list(model.actor.features_extractor.parameters())
+    return any(not torch.equal(a, b) for a, b in zip(before, after, strict=True))
+
+
+@pytest.mark.parametrize("encoder_loss", ["actor", "critic"])
+def test_one_loss_trains_the_shared_encoder(encoder_loss: str) -> None:
+    other = "critic" if encoder_loss == "actor" else "actor"
+    # the named loss moves the encoder even with the other optimiser frozen ...
+    m = _model(SharedFeaturesSAC, encoder_loss=encoder_loss)
+    _fill(m)
+    assert _encoder_moves(m, frozen=other)
+    # ... and with its own optimiser frozen the encoder stays where it is
+    m = _model(SharedFeaturesSAC, encoder_loss=encoder_loss)
+    _fill(m)
+    assert not _encoder_moves(m, frozen=encoder_loss)
+    encoder = set(m.actor.features_extractor.parameters())
+    owner = m.critic.optimizer if encoder_loss == "critic" else m.actor.optimizer
+    held = {q for g in owner.param_groups for q in g["params"]}
+    assert encoder <= held
+
+
+def test_critic_trained_encoder_survives_save_and_load(tmp_path: Path) -> None:
+    m = _model(SharedFeaturesSAC, encoder_loss="critic")
+    _fill(m)
+    m.set_logger(configure(None, []))
+    m.train(gradient_steps=2, batch_size=16)
+    m.save(tmp_path / "model.zip")
+    back = SharedFeaturesSAC.load(tmp_path / "model.zip", device="cpu")
+    assert back.encoder_loss == "critic"
+    held = {q for g in back.critic.optimizer.param_groups for q in g["params"]}
+    assert set(back.actor.features_extractor.parameters()) <= held
+    state = back.critic.optimizer.state_dict()["state"]
+    assert len(state) == len(held)  # Adam's moments came back for every weight, encoder too
+
+
+def test_encoder_loss_must_be_actor_or_critic() -> None:
+    with pytest.raises(ValueError, match="accepted: actor, critic"):
+        _model(SharedFeaturesSAC, encoder_loss="both")

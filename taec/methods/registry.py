@@ -78,6 +78,7 @@ def _build_sac(
         ent_coef=ent_coef,
         target_entropy=sp.target_entropy,
         policy_kwargs={**policy_kwargs, "share_features_extractor": True},
+        encoder_loss=sp.encoder_loss,
         seed=seed,
         device=device,
     )

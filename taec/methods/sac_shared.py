@@ -11,6 +11,13 @@ for the next action) and on s' (target). Every loss, optimiser step and Polyak u
 SB3's, in SB3's order; ``tests/test_sac_shared.py`` checks one update against SB3's to
 float precision. Subclassing SB3 rather than writing SAC from scratch keeps its replay
 buffer, entropy tuning, saving and logging.
+
+``encoder_loss="critic"`` turns the sharing around, as pixel-based SAC does (SAC-AE,
+DrQ): the TD loss trains the encoder (the critic's optimiser holds its weights) and the
+actor reads detached features. With SB3's way (``"actor"``) the encoder learns only
+what moves the actor's action along the critic's gradient, and the critic never shapes
+the features it reads; on the highway four of five TaEc-RL policies then played one
+skill whatever the state (``docs/measured/space_probe/``). Still three encoder passes.
 """
 
 from __future__ import annotations
@@ -50,7 +57,14 @@ class SharedFeaturesSAC(SAC):
     """SB3 SAC whose ``train`` reuses one encoding of each batch (see the module docstring).
 
     Needs ``policy_kwargs["share_features_extractor"] = True`` and no gSDE.
+    ``encoder_loss``: ``"actor"`` (SB3's update) or ``"critic"`` (module docstring).
     """
+
+    def __init__(self, *args: Any, encoder_loss: str = "actor", **kwargs: Any) -> None:
+        if encoder_loss not in ("actor", "critic"):
+            raise ValueError(f"encoder_loss: got {encoder_loss!r}; accepted: actor, critic")
+        self.encoder_loss = encoder_loss  # before SB3's __init__ runs _setup_model
+        super().__init__(*args, **kwargs)
 
     def _setup_model(self) -> None:
         super()._setup_model()
@@ -58,6 +72,14 @@ class SharedFeaturesSAC(SAC):
             raise ValueError("SharedFeaturesSAC needs share_features_extractor=True")
         if self.use_sde:
             raise ValueError("SharedFeaturesSAC does not support gSDE")
+        if self.encoder_loss == "critic":  # the encoder's weights move to the critic's optimiser
+            make = self.policy.optimizer_class  # as SB3's SACPolicy._build makes them
+            kwargs: dict[str, Any] = {"lr": self.lr_schedule(1), **self.policy.optimizer_kwargs}
+            encoder = set(self.actor.features_extractor.parameters())
+            actor_params = [q for q in self.actor.parameters() if q not in encoder]
+            critic_params = list(self.critic.parameters())  # holds the shared encoder too
+            self.actor.optimizer = make(actor_params, **kwargs)
+            self.critic.optimizer = make(critic_params, **kwargs)
 
     def _actor_from_features(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Squashed actions ``(B, d)`` and log-probabilities ``(B, 1)`` from features."""
@@ -90,8 +112,10 @@ class SharedFeaturesSAC(SAC):
             obs = preprocess_batch(data.observations, space, normalize)
             next_obs = preprocess_batch(data.next_observations, space, normalize)
 
-            features = encoder(obs)  # the only pass with gradient: the actor loss trains it
-            actions_pi, log_prob = self._actor_from_features(features)
+            features = encoder(obs)  # the only pass with gradient: one loss trains it
+            by_critic = self.encoder_loss == "critic"
+            fixed = features.detach()  # what the loss that does not train the encoder reads
+            actions_pi, log_prob = self._actor_from_features(fixed if by_critic else features)
 
             if self.ent_coef_optimizer is not None and self.log_ent_coef is not None:
                 ent_coef = th.exp(self.log_ent_coef.detach())
@@ -114,8 +138,8 @@ class SharedFeaturesSAC(SAC):
                 next_q = next_q - ent_coef * next_log_prob
                 target_q = data.rewards + (1 - data.dones) * discounts * next_q
 
-            fixed = features.detach()  # SB3's critic extracts under no_grad when shared
-            current_q = self._q(self.critic, fixed, data.actions)
+            # SB3's critic extracts under no_grad when shared; by_critic, the TD loss trains it
+            current_q = self._q(self.critic, features if by_critic else fixed, data.actions)
             critic_loss = 0.5 * sum(
                 F.mse_loss(current_q[:, i : i + 1], target_q) for i in range(current_q.shape[1])
             )
