@@ -142,9 +142,12 @@ methods:
   # over a decision's steps (0.904 per 1-s skill), alpha fixed at 0.2, no random warm-up.
   # The paper's text says alpha is auto-tuned: `ent_coef: auto` gives that. The campaign
   # on a 2-core machine uses one update per decision (docs/measured/campaign-10k).
+  # encoder_loss critic: the TD loss trains the shared BEV encoder (SAC-AE, DrQ); with
+  # actor (SB3's shared mode) most highway policies played one skill whatever the state
+  # (docs/measured/space_probe/).
   sac: {lr: 0.0003, gamma_step: 0.99, gamma: null, tau: 0.005, batch_size: 64,
         buffer_size: 100000, learning_starts: 0, train_freq: 250, gradient_steps: 100,
-        ent_coef: 0.2, initial_ent_coef: 0.2, target_entropy: auto, encoder_loss: actor}
+        ent_coef: 0.2, initial_ent_coef: 0.2, target_entropy: auto, encoder_loss: critic}
   ppo: {lr: 0.0003, gamma_step: 0.99, gamma: null, n_steps: 2048, batch_size: 64, n_epochs: 10}
   # Per-method changes to sac / ppo (their keys), one entry per method: DVC tracks
   # methods.overrides.<method> per train cell, so an override reruns that method only:

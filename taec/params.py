@@ -514,7 +514,7 @@ class SacParams(_FloatsAccepted):
     """Start of the auto-tuned entropy coefficient (``ent_coef: auto`` only)."""
     target_entropy: float | Literal["auto"] = "auto"
     """Entropy target of ``ent_coef: auto``; ``auto``: SB3's −(action dimensions)."""
-    encoder_loss: Literal["actor", "critic"] = "actor"
+    encoder_loss: Literal["actor", "critic"] = "critic"
     """Which loss trains the BEV encoder that actor and critic share. ``actor``: SB3's
     ``share_features_extractor=True`` (the critic reads its features without gradient).
     ``critic``: the TD loss trains it and the actor reads detached features, as in

@@ -213,7 +213,9 @@ def test_a_decoder_for_another_vehicle_is_refused(setting) -> None:  # type: ign
 @pytest.mark.parametrize("method", ["taec", "flat_taec", "sac", "sac_constant"])
 def test_every_sac_method_takes_the_encoder_loss(setting, method: str) -> None:  # type: ignore[no-untyped-def]
     p, vae, env = setting
-    assert make_agent(method, env, vae, p, seed=0, device="cpu").model.encoder_loss == "actor"  # type: ignore[attr-defined]
+    sac = p.methods.sac.model_copy(update={"encoder_loss": "actor"})
+    sb3 = p.model_copy(update={"methods": p.methods.model_copy(update={"sac": sac})})
+    assert make_agent(method, env, vae, sb3, seed=0, device="cpu").model.encoder_loss == "actor"  # type: ignore[attr-defined]
     sac = p.methods.sac.model_copy(update={"encoder_loss": "critic"})
     q = p.model_copy(update={"methods": p.methods.model_copy(update={"sac": sac})})
     model = make_agent(method, env, vae, q, seed=0, device="cpu").model

@@ -103,15 +103,24 @@ def test_stages_import_the_campaigns_own_checkout(tmp_path: Path) -> None:
     assert log.read_text().strip() == str(c.REPO / "taec")
 
 
-def test_the_c3_protocol_and_its_flags_say_the_pre_issue_14_space() -> None:
+def test_the_c3_protocol_trains_the_encoder_with_the_critic() -> None:
     c = _campaign()
-    results = REPO / "docs/measured/campaign-c3"
-    p = c.campaign_params(results)
-    assert p["speed_profile"]["past_path_end"] == "drop"
+    p = Params.model_validate(c.campaign_params(REPO / "docs/measured/campaign-c3"))
+    assert p.methods.sac.encoder_loss == "critic"
+    assert p.methods.sac.updates_per_decision(p.train.n_envs) == 1.0
+    assert p.speed_profile.past_path_end == "continue_straight"  # params.yaml's space
+
+
+def test_every_flag_read_as_yaml_gives_the_campaign_params_back(tmp_path: Path) -> None:
+    c = _campaign()
+    (tmp_path / "protocol.yaml").write_text(
+        "overrides: {speed_profile.ramp_delays_s: null, speed_profile.past_path_end: drop}\n"
+    )
+    p = c.campaign_params(tmp_path)
     assert p["speed_profile"]["ramp_delays_s"] is None
-    assert Params.model_validate(p).methods.sac.updates_per_decision(1) == 1.0
-    # each -S value, read as DVC reads it (YAML), gives the campaign's params back
-    for flag in re.findall(r"-S '([^']*)'", c.flags(results)):
+    flags = re.findall(r"-S '([^']*)'", c.flags(tmp_path))
+    assert len(flags) == len(c.OVERRIDES) + 2
+    for flag in flags:  # as DVC reads a -S value: YAML (null, not the string "None")
         key, value = flag.split("=", 1)
         node = p
         for part in key.split("."):

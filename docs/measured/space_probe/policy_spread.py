@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from stable_baselines3 import SAC
 
+from taec.methods.sac_shared import SharedFeaturesSAC
 from taec.vae.model import SkillVAE
 
 
@@ -52,7 +52,7 @@ def main() -> None:
     vae = SkillVAE.load(args.vae).eval()
     print(f"{args.states} states of {args.buffer}; speed mean {obs['speed'].mean():.2f}")
     for path in args.models:
-        model = SAC.load(path, device="cpu")
+        model = SharedFeaturesSAC.load(path, device="cpu")  # its optimisers: encoder_loss
         action, _ = model.predict(obs, deterministic=True)
         speed = model.policy.obs_to_tensor(obs)[0]["speed"].reshape(-1)
         with torch.no_grad():

@@ -173,6 +173,7 @@ methods:
     ent_coef: 0.2
     initial_ent_coef: 0.2
     target_entropy: auto
+    encoder_loss: critic
   ppo:
     lr: 0.0003
     gamma_step: 0.99
@@ -189,14 +190,12 @@ methods:
 train:
   seeds:
   - 0
-  - 1
-  - 2
   iterations: 10000
   eval_every: 1000
   eval_episodes: 20
   n_envs: 1
   checkpoint_every: 1000
-  executor: local
+  executor: sequential
   cpus_per_run: 1
   max_retries: 2
   storage: null
