@@ -14,7 +14,8 @@ buffer, entropy tuning, saving and logging.
 
 ``encoder_loss="critic"`` turns the sharing around, as pixel-based SAC does (SAC-AE,
 DrQ): the TD loss trains the encoder (the critic's optimiser holds its weights) and the
-actor reads detached features. With SB3's way (``"actor"``) the encoder learns only
+actor reads the same batch's features, detached (encoded before the critic's step).
+With SB3's way (``"actor"``) the encoder learns only
 what moves the actor's action along the critic's gradient, and the critic never shapes
 the features it reads; on the highway four of five TaEc-RL policies then played one
 skill whatever the state (``docs/measured/space_probe/``). Still three encoder passes.
@@ -63,7 +64,9 @@ class SharedFeaturesSAC(SAC):
     def __init__(self, *args: Any, encoder_loss: str = "actor", **kwargs: Any) -> None:
         if encoder_loss not in ("actor", "critic"):
             raise ValueError(f"encoder_loss: got {encoder_loss!r}; accepted: actor, critic")
-        self.encoder_loss = encoder_loss  # before SB3's __init__ runs _setup_model
+        # before SB3's __init__ runs _setup_model; "actor" by default, because a model saved
+        # before the option existed has no such attribute and was trained SB3's way
+        self.encoder_loss = encoder_loss
         super().__init__(*args, **kwargs)
 
     def _setup_model(self) -> None:
