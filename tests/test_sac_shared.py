@@ -61,11 +61,13 @@ def _model(cls: type[SAC], **extra: Any) -> SAC:
 def _fill(*models: SAC) -> None:
     """The same 64 random transitions into each model's replay buffer."""
     rng = np.random.default_rng(0)
+
+    def obs() -> dict[str, np.ndarray]:
+        bev = rng.integers(0, 256, (1, 5, 32, 32), dtype=np.uint8)
+        return {"bev": bev, "speed": rng.random((1, 1)) * 15}
+
     for _ in range(64):
-        o, nxt = (
-            {"bev": rng.integers(0, 256, (1, 5, 32, 32), dtype=np.uint8), "speed": np.ones((1, 1))}
-            for _ in range(2)
-        )
+        o, nxt = obs(), obs()
         act, rew, done = rng.uniform(-1, 1, (1, 3)), rng.normal(size=1), rng.random(1) < 0.1
         for m in models:
             m.replay_buffer.add(o, nxt, act, rew, done, [{}])  # type: ignore[union-attr]
@@ -76,17 +78,7 @@ def test_update_equals_sb3_sac() -> None:
     fast.policy.load_state_dict(ref.policy.state_dict())
     with torch.no_grad():
         fast.log_ent_coef.copy_(ref.log_ent_coef)
-    rng = np.random.default_rng(0)
-
-    def obs() -> dict[str, np.ndarray]:
-        bev = rng.integers(0, 256, (1, 5, 32, 32), dtype=np.uint8)
-        return {"bev": bev, "speed": rng.random((1, 1)) * 15}
-
-    for _ in range(64):
-        o, nxt = obs(), obs()
-        act, rew, done = rng.uniform(-1, 1, (1, 3)), rng.normal(size=1), rng.random(1) < 0.1
-        for m in (ref, fast):
-            m.replay_buffer.add(o, nxt, act, rew, done, [{}])  # type: ignore[union-attr]
+    _fill(ref, fast)
     for m in (ref, fast):
         m.set_logger(configure(None, []))
         np.random.seed(1)  # noqa: NPY002  (SB3 samples the buffer with it)

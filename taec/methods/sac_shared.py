@@ -108,6 +108,7 @@ class SharedFeaturesSAC(SAC):
         encoder = self.actor.features_extractor
         target_encoder = self.critic_target.features_extractor
         ent_coef_losses, ent_coefs, actor_losses, critic_losses = [], [], [], []
+        by_critic = self.encoder_loss == "critic"
 
         for gradient_step in range(gradient_steps):
             data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
@@ -116,7 +117,6 @@ class SharedFeaturesSAC(SAC):
             next_obs = preprocess_batch(data.next_observations, space, normalize)
 
             features = encoder(obs)  # the only pass with gradient: one loss trains it
-            by_critic = self.encoder_loss == "critic"
             fixed = features.detach()  # what the loss that does not train the encoder reads
             actions_pi, log_prob = self._actor_from_features(fixed if by_critic else features)
 

@@ -20,11 +20,19 @@ import torch
 from taec.vae.model import SkillVAE
 
 
-def decode_ends(vae: SkillVAE, z: torch.Tensor, v0: float) -> np.ndarray:
-    """Terminal ego-frame states ``(n, 4)`` (x, y [m], heading [rad], v [m/s]) of ``z``."""
+def decode_ends(vae: SkillVAE, z: torch.Tensor, v0: float | torch.Tensor) -> np.ndarray:
+    """Terminal ego-frame states ``(n, 4)`` (x, y [m], heading [rad], v [m/s]) of ``z``
+    ``(n, d)`` from start speed ``v0`` [m/s]: one for all, or ``(n,)``."""
+    speed = torch.full((z.shape[0],), v0) if isinstance(v0, float) else v0.float()
     with torch.no_grad():
-        _, states = vae.decode(z, torch.full((z.shape[0],), v0))
+        _, states = vae.decode(z, speed)
     return states[:, -1].numpy().astype(np.float64)
+
+
+def keeps_lane(end: np.ndarray) -> np.ndarray:
+    """Which skills ``(n,)`` of terminal states ``end`` ``(n, 4)`` keep their lane:
+    |y| < 0.5 m and |heading| < 3 deg."""
+    return (np.abs(end[:, 1]) < 0.5) & (np.abs(np.degrees(end[:, 2])) < 3.0)
 
 
 def main() -> None:
@@ -41,7 +49,7 @@ def main() -> None:
         a = torch.rand(n, d, generator=gen) * 2 - 1
         end = decode_ends(vae, a * args.box, v0)
         zero = decode_ends(vae, torch.zeros(1, d), v0)[0]
-        keep = (np.abs(end[:, 1]) < 0.5) & (np.abs(np.degrees(end[:, 2])) < 3.0)
+        keep = keeps_lane(end)
         fast = keep & (end[:, 3] > v0 - 0.5)
         print(
             f"v0 {v0:4.1f} m/s: lane-keeping {keep.mean():5.1%}, not slower {fast.mean():5.1%};"

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from latent_box import decode_ends, keeps_lane  # beside this file
 
 from taec.methods.sac_shared import SharedFeaturesSAC
 from taec.vae.model import SkillVAE
@@ -54,11 +55,9 @@ def main() -> None:
     for path in args.models:
         model = SharedFeaturesSAC.load(path, device="cpu")  # its optimisers: encoder_loss
         action, _ = model.predict(obs, deterministic=True)
-        speed = model.policy.obs_to_tensor(obs)[0]["speed"].reshape(-1)
-        with torch.no_grad():
-            _, states = vae.decode(torch.as_tensor(action * args.box).float(), speed.float())
-        end = states[:, -1].numpy()
-        keep = (np.abs(end[:, 1]) < 0.5) & (np.abs(np.degrees(end[:, 2])) < 3.0)
+        z = torch.as_tensor(action * args.box).float()
+        end = decode_ends(vae, z, torch.as_tensor(obs["speed"]).reshape(-1))
+        keep = keeps_lane(end)
         print(
             f"{path}: action std {action.std(0).mean():.3f};"
             f" skill end y std {end[:, 1].std():.2f} m (mean {end[:, 1].mean():+.2f}),"
