@@ -311,15 +311,18 @@ def test_writing_episodes_leaves_no_rerun_threads_behind(recorded, tmp_path: Pat
     _, logs = recorded
     me = psutil.Process()
     write_rrd(logs[0], tmp_path / "warm.rrd", embed_blueprint=False)  # Rerun's one-off threads
+    write_rrd(logs[0], tmp_path / "warm_eval.rrd")  # ... and its blueprint's
     before = me.num_threads()
     for i in range(10):  # as training episodes are written: their files carry no blueprint
         write_rrd(logs[i % 2], tmp_path / f"{i}.rrd", embed_blueprint=False)
     assert me.num_threads() <= before, (before, me.num_threads())  # it was before + 20
-    # a file that embeds the blueprint still leaves the blueprint's stream behind (Rerun
-    # has no way to free it; taec.recording.rerun._write_file), the data stream is freed
-    write_rrd(logs[0], tmp_path / "eval.rrd")
+    # nor do files that embed the blueprint, whose own stream rr.save never disconnects
+    for i in range(5):
+        write_rrd(logs[0], tmp_path / f"eval{i}.rrd")
     resave_rrd(tmp_path / "0.rrd", tmp_path / "resaved.rrd")
-    assert me.num_threads() <= before + 2 * 2, (before, me.num_threads())
+    assert me.num_threads() <= before, (before, me.num_threads())  # it was before + 12 (two per file)
+    assert len(RrdReader(str(tmp_path / "eval4.rrd")).blueprints()) == 1
+    assert len(RrdReader(str(tmp_path / "resaved.rrd")).blueprints()) == 1
     # and the files are whole: each holds its episode, the resaved one all of its source
     written, resaved = read_rrd(tmp_path / "9.rrd"), read_rrd(tmp_path / "resaved.rrd")
     assert written.recording_id == logs[1].episode_id

@@ -32,8 +32,9 @@ costs little more than building the arrays.
 
 from __future__ import annotations
 
+import contextlib
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -251,23 +252,62 @@ def _write_file(
     1,000 episodes. ``rr.init`` sweeps such streams with
     ``flush_and_cleanup_orphaned_recordings``; these files are written without
     ``rr.init`` (no global stream), so the sweep is done here, once the last reference
-    to the stream is gone. A file that embeds ``blueprint`` still leaves that blueprint's
-    own stream behind (two threads; the sweep does not reach blueprint streams): only
-    evaluation and preview files embed one, a few hundred per run.
+    to the stream is gone. An embedded ``blueprint`` is logged into a stream of its own,
+    which the sweep does not reach: ``rr.save(default_blueprint=...)`` makes one per
+    file and never disconnects it (two threads per evaluation file, a few hundred per
+    run), so :func:`_blueprint_storage` makes and disconnects it here.
     """
     rec = rr.RecordingStream(APP_ID, recording_id=recording_id, send_properties=False)
     # Every row is placed on the episode's own `step` and `sim_time` timelines; Rerun's
     # automatic wall-clock `log_time` and `log_tick` would make equal episodes differ.
     rr.set_log_time_enabled(False, recording=rec)
     rr.set_log_tick_enabled(False, recording=rec)
-    rec.save(str(path), default_blueprint=blueprint)
     try:
+        with _blueprint_storage(blueprint) as storage:
+            # rr.RecordingStream.save, minus its blueprint stream (above)
+            rerun_bindings.save(
+                path=str(path),
+                default_blueprint=storage,
+                recording=rec.to_native(),
+                write_footer=True,
+            )
         fill(rec)
         rec.flush()
     finally:
         rec.disconnect()
         del rec  # the stream is now orphaned, and the sweep frees it
         rerun_bindings.flush_and_cleanup_orphaned_recordings()
+
+
+@contextlib.contextmanager
+def _blueprint_storage(blueprint: rrb.Blueprint | None) -> Iterator[Any]:
+    """Yield ``blueprint`` as the in-memory store that ``rerun_bindings.save`` embeds in a
+    file (None for None), and free its stream once the file has taken it.
+
+    Rerun's own ``create_in_memory_blueprint`` (which ``rr.save`` calls), with its
+    blueprint stream disconnected at the end, so that its two threads end
+    (``tests/test_recording.py``). Not before: a stream disconnected before ``save``
+    leaves the file without its blueprint. The store is drained by the file it goes
+    to, so each file needs its own.
+    """
+    if blueprint is None:
+        yield None
+        return
+    stream = rr.RecordingStream._from_native(
+        rerun_bindings.new_blueprint(
+            application_id=APP_ID,
+            make_default=False,
+            make_thread_default=False,
+            default_enabled=True,
+        )
+    )
+    try:
+        stream.set_time("blueprint", sequence=0)
+        blueprint._log_to_stream(stream)
+        yield stream.memory_recording().storage
+    finally:
+        stream.flush()
+        stream.disconnect()
 
 
 def _log_episode(rec: rr.RecordingStream, log: EpisodeLog) -> None:
