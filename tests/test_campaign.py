@@ -126,3 +126,41 @@ def test_every_flag_read_as_yaml_gives_the_campaign_params_back(tmp_path: Path) 
         for part in key.split("."):
             node = node[part]
         assert yaml.safe_load(value) == node, key
+
+
+def test_partial_keeps_the_latest_curve_of_each_run_in_flight(tmp_path: Path) -> None:
+    import csv
+    import json
+
+    c = _campaign()
+    root, results = tmp_path / "root", tmp_path / "results"
+    first, second, third = c.jobs(c.campaign_params(results))[:3]
+    rows = [{"iteration": i, "success_rate": i / 2000} for i in (0, 1000, 2000)]
+    for job, curve in ((first, rows), (second, rows[:2]), (third, rows)):
+        state = root / f"seed{job.seed}" / job.checkpoint_rel / "state.json"
+        state.parent.mkdir(parents=True)
+        state.write_text(json.dumps({"iterations": 1, "curve": curve}))
+    out = results / "partial"
+    out.mkdir(parents=True)
+    (out / f"{first.stem}_curve_to1000.csv").write_text("stale\n")  # an earlier export
+    (out / f"{third.stem}_curve_to1000.csv").write_text("stale\n")
+    (results / third.run_rel).mkdir(parents=True)
+    (results / third.run_rel / "curve.csv").write_text("iteration\n0\n")  # it has finished
+
+    written = c.partial(root, results)
+
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [f"{first.stem}_curve_to2000.csv", f"{second.stem}_curve_to1000.csv"]
+    )
+    assert written == [
+        out / f"{first.stem}_curve_to2000.csv",
+        out / f"{second.stem}_curve_to1000.csv",
+    ]
+    with (out / f"{first.stem}_curve_to2000.csv").open() as fh:
+        got = list(csv.DictReader(fh))
+    assert [(int(r["iteration"]), float(r["success_rate"])) for r in got] == [
+        (0, 0.0),
+        (1000, 0.5),
+        (2000, 1.0),
+    ]
+    assert first.stem == "highway_taec_seed0"

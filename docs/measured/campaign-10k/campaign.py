@@ -16,7 +16,12 @@ same bytes, so runs from different sessions share one skill space.
     python docs/measured/campaign-10k/campaign.py plan                # order + estimate
     python docs/measured/campaign-10k/campaign.py run --root /work/campaign \\
         --results /work/main/docs/measured/campaign-10k --until 15:30
+    python docs/measured/campaign-10k/campaign.py partial --root /work/campaign  # see below
     python docs/measured/campaign-10k/campaign.py report              # aggregate stage
+
+``partial`` copies the evaluations so far of each run in flight (its checkpoint's
+``state.json``) to ``--results/partial/``, before a session ends: those are the only
+figures of an unfinished run that outlive the machine.
 
 Order: seed 0 of every train cell, then seed 1, then seed 2, then the ablation by seed,
 so that the baselines never wait for the end. Run it in a ``git worktree`` on a fixed
@@ -111,6 +116,19 @@ class Job:
         if self.kind == "train":
             return rel.runs(self.scenario, self.method) / f"seed{self.seed}"
         return rel.ablation(self.horizon, self.latent) / f"seed{self.seed}"
+
+    @property
+    def checkpoint_rel(self) -> Path:
+        """Its checkpoint directory relative to its data root (holds ``state.json``)."""
+        rel = DataLayout(Path())
+        if self.kind == "train":
+            return rel.train_checkpoints(self.scenario, self.method) / f"seed{self.seed}"
+        return rel.ablation_checkpoints(self.horizon, self.latent) / f"seed{self.seed}"
+
+    @property
+    def stem(self) -> str:
+        """``highway_taec_seed0`` or ``ablation_T10_z3_seed0``: its files' name in ``partial/``."""
+        return self.name.removeprefix("train/").replace("/", "_")
 
 
 def protocol(results: Path) -> tuple[dict[str, object], dict[str, float]]:
@@ -378,6 +396,36 @@ def run(
             ceiling.result()
 
 
+def partial(root: Path, results: Path) -> list[Path]:
+    """Write the curve of every unfinished run with a checkpoint to
+    ``results/partial/<stem>_curve_to<iteration>.csv`` (the evaluations so far, from its
+    ``state.json``), and delete the partial curves of finished runs and older ones of
+    the same run. Returns the curves written."""
+    out_dir = results / "partial"
+    written = []
+    for job in jobs(campaign_params(results)):
+        old = sorted(out_dir.glob(f"{job.stem}_curve_to*.csv"))
+        state = root / f"seed{job.seed}" / job.checkpoint_rel / "state.json"
+        curve = [] if _done(job, results) or not state.is_file() else _curve(state)
+        new = out_dir / f"{job.stem}_curve_to{curve[-1]['iteration']}.csv" if curve else None
+        for f in old:
+            if f != new:
+                f.unlink()
+        if new is not None:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            with new.open("w", newline="") as fh:
+                w = csv.DictWriter(fh, fieldnames=list(curve[0]))
+                w.writeheader()
+                w.writerows(curve)
+            written.append(new)
+            print(f"{job.name:<40} to {curve[-1]['iteration']}: {new}")
+    return written
+
+
+def _curve(state: Path) -> list[dict]:
+    return json.loads(state.read_text()).get("curve") or []
+
+
 def report(results: Path) -> None:
     """The aggregate stage on the committed curves (missing runs are named, not skipped)."""
     params = _write_params(campaign_params(results), results / "params.yaml")
@@ -401,7 +449,7 @@ def report(results: Path) -> None:
 def main() -> None:
     """Command line (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("command", choices=["plan", "run", "report", "flags"])
+    ap.add_argument("command", choices=["plan", "run", "partial", "report", "flags"])
     ap.add_argument("--root", type=Path, default=Path("/work/campaign"))
     ap.add_argument("--results", type=Path, default=HERE)
     ap.add_argument("--workers", type=int, default=2)
@@ -414,6 +462,8 @@ def main() -> None:
         plan(a.results, a.workers)
     elif a.command == "flags":
         print(flags(a.results))
+    elif a.command == "partial":
+        partial(a.root, a.results)
     elif a.command == "run":
         run(a.root, a.results, a.workers, a.until, a.limit, not a.no_scenarios, a.only)
     else:
