@@ -368,6 +368,28 @@ def test_flat_worst_is_untested_below_the_convergence_budget() -> None:
     assert rows[FLAT["highway"]] == ("final 0% at 19,000 iterations; others taec 60%", "untested")
 
 
+def test_flat_past_half_is_not_near_zero_at_any_budget() -> None:
+    rows = _rows(
+        [
+            # highway, to 7,500: seed means 0, 25, 50, 50 % (passed 50 %); finals 33 and 50 %
+            _train(
+                "highway", "flat_taec", [[0.0, 0.0, 0.5, 0.5], [0.0, 0.5, 0.5, 0.5]], every=2500
+            ),
+            _train("highway", "taec", [[0.0, 1.0, 1.0, 1.0]], every=2500),
+            # roundabout: 45 % at best (seed means 0, 45, 40 %; finals 27 and 30 %), too short
+            _train("roundabout", "flat_taec", [[0.0, 0.4, 0.4], [0.0, 0.5, 0.4]], every=5000),
+        ]
+    )
+    assert rows[FLAT["highway"]] == (
+        "final 42% at 7,500 iterations; others taec 100%; best 50%",
+        "not reproduced",
+    )
+    assert rows[FLAT["roundabout"]] == (
+        "final 28% at 10,000 iterations; others none run",
+        "untested",
+    )
+
+
 def test_raw_below_half_branches() -> None:
     rows = _rows(
         [
@@ -387,6 +409,22 @@ def test_raw_below_half_branches() -> None:
         "not reproduced",
     )
     assert rows[RAW["roundabout"]] == ("no runs of ppo", "untested")
+
+
+def test_raw_below_half_is_refuted_by_either_method_alone() -> None:
+    rows = _rows(
+        [
+            # highway: SAC's seed means reach 50 % (0.4 and 0.6 at 5,000); no PPO runs yet
+            _train("highway", "sac", [[0.0, 0.4, 0.3], [0.0, 0.6, 0.5]]),
+            # intersection: PPO alone, 45 % at best: untested
+            _train("intersection", "ppo", [[0.0, 0.45]]),
+        ]
+    )
+    assert rows[RAW["highway"]] == (
+        "sac best 50%; no runs of ppo (10,000 iterations)",
+        "not reproduced",
+    )
+    assert rows[RAW["intersection"]] == ("no runs of sac", "untested")
 
 
 def test_raw_below_half_short_and_low_is_untested() -> None:

@@ -10,7 +10,9 @@ Every claim gets a verdict and the figure it rests on:
 
 Claims about where methods *converge* are judged only on runs that every seed took to at
 least ``CONVERGED_ITERATIONS``; below that a method that has not learnt yet would look
-like one that never learns. The thresholds below are the paper's, not parameters.
+like one that never learns. Claims that bound a curve can be refuted sooner: "SAC and
+PPO stay below 50 %" by either method passing 50 %, "Flat TaEc-RL is near 0 %" by its
+seed-mean success passing 50 %. The thresholds below are the paper's, not parameters.
 """
 
 from __future__ import annotations
@@ -193,11 +195,14 @@ def _flat_worst(cells: dict[tuple[str, str], CellRuns], window: int) -> list[Ver
         others = {m: _final(c, window) for (s, m), c in cells.items() if s == scenario and c.curves}
         final = others.pop("flat_taec")
         worst = all(_at_most(final, f) for f in others.values())
-        m = f"final {final:.0%} at {flat.covered_iterations:,} iterations; others " + ", ".join(
-            f"{k} {f:.0%}" for k, f in sorted(others.items())
-        )
+        rivals = ", ".join(f"{k} {f:.0%}" for k, f in sorted(others.items())) or "none run"
+        m = f"final {final:.0%} at {flat.covered_iterations:,} iterations; others {rivals}"
+        best = _best(flat)
         if flat.covered_iterations < CONVERGED_ITERATIONS:
-            v = "untested"
+            # too short to judge where it ends, but a seed-mean curve that has passed
+            # 50 % was never "near 0 %": that refutes the claim at any budget
+            v = "not reproduced" if _at_least(best, 0.5) else "untested"
+            m += f"; best {best:.0%}" if v == "not reproduced" else ""
         elif _at_most(final, 0.1) and worst:
             v = "reproduced"
         elif _at_most(final, 0.1) or worst:
@@ -209,20 +214,24 @@ def _flat_worst(cells: dict[tuple[str, str], CellRuns], window: int) -> list[Ver
 
 
 def _raw_below_half(cells: dict[tuple[str, str], CellRuns], window: int) -> list[Verdict]:
+    """ "Stays below" is contradicted at any budget, and by either method alone: one of
+    SAC and PPO past 50 % refutes it even while the other has no runs."""
     out = []
     for scenario in _EARLY:
         label = f"{scenario}: SAC and PPO on raw controls stay below 50% success"
         found = {m: _loaded(cells, scenario, m) for m in ("sac", "ppo")}
         loaded = {m: c for m, c in found.items() if c is not None}
-        if len(loaded) < 2:
-            absent = ", ".join(m for m in found if m not in loaded)
+        absent = ", ".join(m for m in found if m not in loaded)
+        best = {m: _best(c) for m, c in loaded.items()}
+        above = any(_at_least(b, 0.5) for b in best.values())
+        if not above and absent:
             out.append(Verdict(label, "< 50%", f"no runs of {absent}", "untested"))
             continue
-        best = {m: _best(c) for m, c in loaded.items()}
         covered = min(c.covered_iterations for c in loaded.values())
-        m = ", ".join(f"{k} best {b:.0%}" for k, b in best.items()) + f" ({covered:,} iterations)"
-        if any(_at_least(b, 0.5) for b in best.values()):
-            v = "not reproduced"  # "stays below" is contradicted at any budget
+        m = ", ".join(f"{k} best {b:.0%}" for k, b in best.items())
+        m += (f"; no runs of {absent}" if absent else "") + f" ({covered:,} iterations)"
+        if above:
+            v = "not reproduced"
         elif covered < CONVERGED_ITERATIONS:
             v = "untested"
         else:
