@@ -306,7 +306,8 @@ def test_writing_episodes_leaves_no_rerun_threads_behind(recorded, tmp_path: Pat
     # after disconnect(); a training run writing one .rrd per episode grew without bound
     import psutil
 
-    from taec.recording.rerun import resave_rrd, write_rrd
+    from taec.recording.rerun import resave_rrd, write_blueprint, write_rrd
+    from taec.recording.verify import read_blueprint
 
     _, logs = recorded
     me = psutil.Process()
@@ -320,7 +321,12 @@ def test_writing_episodes_leaves_no_rerun_threads_behind(recorded, tmp_path: Pat
     for i in range(5):
         write_rrd(logs[0], tmp_path / f"eval{i}.rrd")
     resave_rrd(tmp_path / "0.rrd", tmp_path / "resaved.rrd")
-    assert me.num_threads() <= before, (before, me.num_threads())  # it was before + 12 (two per file)
+    write_blueprint(tmp_path / "taec.rbl")  # a run's blueprint file
+    assert me.num_threads() <= before, (
+        before,
+        me.num_threads(),
+    )  # it was before + 14 (two per file)
+    assert read_blueprint(tmp_path / "taec.rbl")  # whole: it opens as a blueprint
     assert len(RrdReader(str(tmp_path / "eval4.rrd")).blueprints()) == 1
     assert len(RrdReader(str(tmp_path / "resaved.rrd")).blueprints()) == 1
     # and the files are whole: each holds its episode, the resaved one all of its source

@@ -224,7 +224,11 @@ def _plan_strip(plan: np.ndarray) -> np.ndarray:
 
 def write_blueprint(path: str | Path) -> None:
     """Save :func:`default_blueprint` as a ``.rbl`` file: ``rerun EPISODE.rrd taec.rbl``."""
-    default_blueprint().save(APP_ID, str(path))
+    # rrb.Blueprint.save, with its stream released (_blueprint_stream)
+    with _blueprint_stream(default_blueprint()) as stream:
+        rerun_bindings.save_blueprint(str(path), stream.to_native())
+    del stream  # its file sink's thread goes with the last reference, in the sweep
+    rerun_bindings.flush_and_cleanup_orphaned_recordings()
 
 
 def write_rrd(log: EpisodeLog, path: str | Path, embed_blueprint: bool = True) -> None:
@@ -255,7 +259,7 @@ def _write_file(
     to the stream is gone. An embedded ``blueprint`` is logged into a stream of its own,
     which the sweep does not reach: ``rr.save(default_blueprint=...)`` makes one per
     file and never disconnects it (two threads per evaluation file, a few hundred per
-    run), so :func:`_blueprint_storage` makes and disconnects it here.
+    run), so :func:`_blueprint_stream` makes and disconnects it here.
     """
     rec = rr.RecordingStream(APP_ID, recording_id=recording_id, send_properties=False)
     # Every row is placed on the episode's own `step` and `sim_time` timelines; Rerun's
@@ -263,8 +267,12 @@ def _write_file(
     rr.set_log_time_enabled(False, recording=rec)
     rr.set_log_tick_enabled(False, recording=rec)
     try:
-        with _blueprint_storage(blueprint) as storage:
-            # rr.RecordingStream.save, minus its blueprint stream (above)
+        with contextlib.ExitStack() as blueprint_scope:
+            storage = None
+            if blueprint is not None:
+                stream = blueprint_scope.enter_context(_blueprint_stream(blueprint))
+                storage = stream.memory_recording().storage
+            # rr.RecordingStream.save, with the blueprint's stream released (above)
             rerun_bindings.save(
                 path=str(path),
                 default_blueprint=storage,
@@ -280,19 +288,16 @@ def _write_file(
 
 
 @contextlib.contextmanager
-def _blueprint_storage(blueprint: rrb.Blueprint | None) -> Iterator[Any]:
-    """Yield ``blueprint`` as the in-memory store that ``rerun_bindings.save`` embeds in a
-    file (None for None), and free its stream once the file has taken it.
+def _blueprint_stream(blueprint: rrb.Blueprint) -> Iterator[rr.RecordingStream]:
+    """Yield a blueprint stream holding ``blueprint``; disconnect it on leaving.
 
-    Rerun's own ``create_in_memory_blueprint`` (which ``rr.save`` calls), with its
-    blueprint stream disconnected at the end, so that its two threads end
-    (``tests/test_recording.py``). Not before: a stream disconnected before ``save``
-    leaves the file without its blueprint. The store is drained by the file it goes
-    to, so each file needs its own.
+    This is what ``rr.save(default_blueprint=...)`` (through ``create_in_memory_blueprint``)
+    and ``rrb.Blueprint.save`` build, but they never disconnect it, so each call leaves
+    two threads behind (``tests/test_recording.py``). Leave the block only once the
+    file has taken the blueprint: a stream disconnected before ``rerun_bindings.save``
+    leaves the file without it. A memory store made from the stream is drained by the
+    file it goes to, so each file needs its own stream.
     """
-    if blueprint is None:
-        yield None
-        return
     stream = rr.RecordingStream._from_native(
         rerun_bindings.new_blueprint(
             application_id=APP_ID,
@@ -304,7 +309,7 @@ def _blueprint_storage(blueprint: rrb.Blueprint | None) -> Iterator[Any]:
     try:
         stream.set_time("blueprint", sequence=0)
         blueprint._log_to_stream(stream)
-        yield stream.memory_recording().storage
+        yield stream
     finally:
         stream.flush()
         stream.disconnect()
