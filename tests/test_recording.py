@@ -322,10 +322,8 @@ def test_writing_episodes_leaves_no_rerun_threads_behind(recorded, tmp_path: Pat
         write_rrd(logs[0], tmp_path / f"eval{i}.rrd")
     resave_rrd(tmp_path / "0.rrd", tmp_path / "resaved.rrd")
     write_blueprint(tmp_path / "taec.rbl")  # a run's blueprint file
-    assert me.num_threads() <= before, (
-        before,
-        me.num_threads(),
-    )  # it was before + 14 (two per file)
+    # it was before + 14: two threads per file
+    assert me.num_threads() <= before, (before, me.num_threads())
     assert read_blueprint(tmp_path / "taec.rbl")  # whole: it opens as a blueprint
     assert len(RrdReader(str(tmp_path / "eval4.rrd")).blueprints()) == 1
     assert len(RrdReader(str(tmp_path / "resaved.rrd")).blueprints()) == 1

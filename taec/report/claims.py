@@ -214,8 +214,8 @@ def _flat_worst(cells: dict[tuple[str, str], CellRuns], window: int) -> list[Ver
 
 
 def _raw_below_half(cells: dict[tuple[str, str], CellRuns], window: int) -> list[Verdict]:
-    """ "Stays below" is contradicted at any budget, and by either method alone: one of
-    SAC and PPO past 50 % refutes it even while the other has no runs."""
+    """A "stays below" claim is contradicted at any budget, and by either method alone:
+    one of SAC and PPO past 50 % refutes it even while the other has no runs."""
     out = []
     for scenario in _EARLY:
         label = f"{scenario}: SAC and PPO on raw controls stay below 50% success"
