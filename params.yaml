@@ -134,7 +134,10 @@ bev:
 # RL methods (paper Sec. III-C, IV): TaEc-RL and its baselines, on Stable-Baselines3.
 methods:
   names: [taec, flat_taec, sac, sac_constant, ppo]
-  latent_box: 2.0        # SAC action [-1, 1]^d -> z in [-2, 2]^d
+  # SAC action [-1, 1]^d -> z in [-1, 1]^d: the authors' z = tanh(sample) (REFERENCE
+  # §2b). At 2.0 (before 2026-12-21) roundabout TaEc-RL learned to stop (0 % to 10k)
+  # where 1.0 reached 85 % on seeds 0 and 1: docs/measured/box_probe/
+  latent_box: 1.0
   encoder: lean          # lean: BevSpeedExtractor (3 convs); nature: SB3 default NatureCNN
   features_dim: 128      # lean encoder output
   # The authors' code (REFERENCE §2b): 20 envs, 100 updates at batch 64 after every 5000

@@ -558,8 +558,9 @@ class MethodParams(_FloatsAccepted):
     """The five methods: TaEc-RL and its baselines."""
 
     names: list[str] = Field(default_factory=lambda: list(_METHOD_NAMES), min_length=1)
-    latent_box: float = Field(2.0, gt=0)
-    """SAC's action in [-1, 1]^d maps to z in [-latent_box, latent_box]^d."""
+    latent_box: float = Field(1.0, gt=0)
+    """SAC's action in [-1, 1]^d maps to z in [-latent_box, latent_box]^d (1: the
+    authors' tanh-squashed z)."""
     encoder: Literal["lean", "nature"] = "lean"
     """``lean``: BevSpeedExtractor; ``nature``: SB3's default NatureCNN (for comparison)."""
     features_dim: int = Field(128, ge=2)

@@ -109,6 +109,17 @@ def test_the_c3_protocol_trains_the_encoder_with_the_critic() -> None:
     assert p.methods.sac.encoder_loss == "critic"
     assert p.methods.sac.updates_per_decision(p.train.n_envs) == 1.0
     assert p.speed_profile.past_path_end == "continue_straight"  # params.yaml's space
+    assert p.methods.latent_box == 2.0  # what its runs used, whatever params.yaml says now
+
+
+def test_each_campaigns_params_are_still_what_its_runs_used() -> None:
+    # `campaign.py report` (and `run`) rebuild a campaign's params from today's params.yaml
+    # and its protocol.yaml; a default changed since must be pinned in protocol.yaml
+    c = _campaign()
+    for name in ("campaign-c3",):
+        results = REPO / "docs/measured" / name
+        recorded = yaml.safe_load((results / "params.yaml").read_text())
+        assert c._differences(recorded, c.campaign_params(results)) == [], name
 
 
 def test_every_flag_read_as_yaml_gives_the_campaign_params_back(tmp_path: Path) -> None:
