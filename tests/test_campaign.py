@@ -116,7 +116,7 @@ def test_each_campaigns_params_are_still_what_its_runs_used() -> None:
     # `campaign.py report` (and `run`) rebuild a campaign's params from today's params.yaml
     # and its protocol.yaml; a default changed since must be pinned in protocol.yaml
     c = _campaign()
-    for name in ("campaign-c3",):
+    for name in ("campaign-c3", "campaign-c4"):
         results = REPO / "docs/measured" / name
         recorded = yaml.safe_load((results / "params.yaml").read_text())
         assert c._differences(recorded, c.campaign_params(results)) == [], name
