@@ -222,3 +222,32 @@ def test_every_sac_method_takes_the_encoder_loss(setting, method: str) -> None: 
     assert model.encoder_loss == "critic"  # type: ignore[attr-defined]
     held = {w for g in model.critic.optimizer.param_groups for w in g["params"]}  # type: ignore[attr-defined]
     assert set(model.actor.features_extractor.parameters()) <= held  # type: ignore[attr-defined]
+
+
+def _changed(p: Params, section: str, **update: object) -> Params:
+    return p.model_copy(update={section: getattr(p, section).model_copy(update=update)})
+
+
+def _fingerprints(p: Params) -> dict[str, str]:
+    from taec.methods.run import RunSpec, run_fingerprint
+
+    spec = {m: RunSpec("highway", m, 0, 10, "/unused", vae=b"vae") for m in METHODS}
+    return {m: run_fingerprint(s, p) for m, s in spec.items()}
+
+
+def test_a_run_fingerprint_follows_only_the_params_its_method_reads() -> None:
+    """The box moves the skill methods' runs alone, SAC-constant's hold moves it alone, a
+    method's own override moves that method alone, and a shared param moves them all."""
+    p = _params()
+    base = _fingerprints(p)
+    box = _fingerprints(_changed(p, "methods", latent_box=p.methods.latent_box * 2))
+    assert {m for m in METHODS if box[m] != base[m]} == {"taec", "flat_taec"}
+    hold = _fingerprints(_changed(p, "vae", main_horizon=p.vae.main_horizon + 10))
+    assert {m for m in METHODS if hold[m] != base[m]} == {"sac_constant"}
+    ov = {**p.methods.overrides, "sac": {"lr": 1e-4}}
+    own = _fingerprints(_changed(p, "methods", overrides=ov))
+    assert {m for m in METHODS if own[m] != base[m]} == {"sac"}
+    shared = _fingerprints(_changed(p, "methods", features_dim=p.methods.features_dim + 1))
+    assert all(shared[m] != base[m] for m in METHODS)
+    ppo = _fingerprints(_changed(p, "methods", ppo=p.methods.ppo.model_copy(update={"lr": 1.0})))
+    assert {m for m in METHODS if ppo[m] != base[m]} == {"ppo"}

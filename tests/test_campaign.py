@@ -175,3 +175,42 @@ def test_partial_keeps_the_latest_curve_of_each_run_in_flight(tmp_path: Path) ->
         (2000, 1.0),
     ]
     assert first.stem == "highway_taec_seed0"
+
+
+def _finished(results: Path, job, ledger: list[dict]) -> None:  # type: ignore[no-untyped-def]
+    d = results / job.run_rel
+    d.mkdir(parents=True)
+    for name in ("curve.csv", "metrics.json", "timing.json"):
+        (d / name).write_text(f"{job.name} {name}\n")
+    ledger.append({"job": job.name, "commit": "abc1234", "start": "s", "wall_s": 9, "workers": 2})
+
+
+def test_adopt_takes_only_runs_this_campaign_would_compute_the_same(tmp_path: Path) -> None:
+    c = _campaign()
+    ours, box, other = (tmp_path / n for n in ("ours", "box", "other"))
+    p = c.campaign_params()
+    c._write_params(p, ours / "params.yaml")
+    q = c.campaign_params()
+    q["methods"]["latent_box"] = 2 * p["methods"]["latent_box"]  # read by the skill methods
+    c._write_params(q, box / "params.yaml")
+    r = c.campaign_params()
+    r["reward"]["crash"] = -1.0 + r["reward"]["crash"]  # read by every method
+    c._write_params(r, other / "params.yaml")
+    highway = [j for j in c.jobs(p) if j.scenario == "highway" and j.seed == 0]
+    for source in (box, other):
+        ledger: list[dict] = []
+        for job in highway:
+            _finished(source, job, ledger)
+        for row in ledger:
+            c._append(source / "jobs.csv", row)
+    assert c.adopt(ours, other) == []
+    taken = c.adopt(ours, box)
+    assert {j.method for j in taken} == {"sac", "sac_constant", "ppo"}
+    for job in taken:
+        assert (ours / job.run_rel / "curve.csv").read_text() == f"{job.name} curve.csv\n"
+    assert not (ours / highway[0].run_rel).exists()  # TaEc-RL: its VAE is not in git
+    rows = c._rows(ours / "adopted.csv")
+    assert [(x["job"], x["source"], x["commit"]) for x in rows] == [
+        (j.name, "box", "abc1234") for j in taken
+    ]
+    assert c.adopt(ours, box) == []  # what it has, it keeps

@@ -33,6 +33,7 @@ __all__ = [
     "METHODS",
     "SKILL_METHODS",
     "method_spec",
+    "method_inputs",
     "SAC_LEARNER",
     "PPO_LEARNER",
 ]
@@ -198,3 +199,26 @@ def method_spec(name: str) -> MethodSpec:
     if name not in REGISTRY:
         raise ValueError(f"unknown method {name!r}; accepted: {', '.join(METHODS)}")
     return REGISTRY[name]
+
+
+def method_inputs(method: str, params: Params) -> dict[str, Any]:
+    """The ``methods`` params that ``method`` reads, JSON-ready: its own hyperparameters
+    (``sac_for`` / ``ppo_for``, overrides applied), the encoder, and for a skill method
+    the latent box. A method without the VAE adds its simulator steps per decision
+    (SAC-constant's hold, ``vae.main_horizon``); a skill method's steps come with the
+    VAE's bytes. :func:`taec.methods.run.run_fingerprint` hashes this, so that a param
+    one method ignores (the box, for SAC) leaves that method's runs and checkpoints valid.
+    """
+    spec = method_spec(method)
+    m = params.methods
+    hyper = m.ppo_for(method) if spec.learner is PPO_LEARNER else m.sac_for(method)
+    out: dict[str, Any] = {
+        "hyper": hyper.model_dump(mode="json"),
+        "encoder": m.encoder,
+        "features_dim": m.features_dim,
+    }
+    if spec.needs_vae:
+        out["latent_box"] = m.latent_box
+    else:
+        out["steps_per_decision"] = spec.steps(None, params)
+    return out

@@ -51,7 +51,7 @@ from taec.methods.checkpoint import (
     save_checkpoint,
 )
 from taec.methods.common import GradientStepCounter
-from taec.methods.registry import method_spec
+from taec.methods.registry import method_inputs, method_spec
 from taec.params import Params
 from taec.recording.session import RunRecordings
 from taec.storage import CheckpointMirror, DirMirror, is_uri
@@ -108,14 +108,16 @@ class RunResult:
 
 
 def run_fingerprint(spec: RunSpec, params: Params) -> str:
-    """Hash of everything that determines a run except its budget and where it runs."""
+    """Hash of everything that determines a run except its budget and where it runs: of
+    ``methods`` only what the run's method reads (:func:`method_inputs`)."""
     where = {"seeds", "executor", "cpus_per_run", "max_retries", "storage", "iterations"}
     train = params.train.model_dump(exclude=where)
     blob = {
         "spec": [spec.scenario, spec.method, spec.seed],
         "params": params.model_dump(
-            include={"seed", "vehicle", "scenarios", "reward", "bev", "methods"}, mode="json"
+            include={"seed", "vehicle", "scenarios", "reward", "bev"}, mode="json"
         ),
+        "method": method_inputs(spec.method, params),
         "train": train,
         "vae": hashlib.sha256(spec.vae).hexdigest() if spec.vae is not None else None,
     }

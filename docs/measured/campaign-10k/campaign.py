@@ -18,10 +18,15 @@ same bytes, so runs from different sessions share one skill space.
         --results /work/main/docs/measured/campaign-10k --until 15:30
     python docs/measured/campaign-10k/campaign.py partial --root /work/campaign  # see below
     python docs/measured/campaign-10k/campaign.py report              # aggregate stage
+    python docs/measured/campaign-10k/campaign.py adopt --results R --source S  # see below
 
 ``partial`` copies the evaluations so far of each run in flight (its checkpoint's
 ``state.json``) to ``--results/partial/``, before a session ends: those are the only
 figures of an unfinished run that outlive the machine.
+
+``adopt`` copies from another campaign's results the finished runs this one would
+compute bit for bit (same run fingerprint: a baseline does not read the latent box),
+and lists them in ``adopted.csv``.
 
 Order: seed 0 of every train cell, then seed 1, then seed 2, then the ablation by seed,
 so that the baselines never wait for the end. Run it in a ``git worktree`` on a fixed
@@ -381,12 +386,9 @@ def run(
             print(f"FAILED {job.name} (exit {err.returncode}): see {root / 'logs'}", flush=True)
             return
         print(f"done  {job.name} in {wall / 60:.1f} min", flush=True)
-        with lock, ledger.open("a", newline="") as fh:
-            new = fh.tell() == 0
-            w = csv.writer(fh)
-            if new:
-                w.writerow(["job", "commit", "start", "wall_s", "workers"])
-            w.writerow([job.name, commit, f"{start:%Y-%m-%d %H:%M}", round(wall), workers])
+        row = {"job": job.name, "commit": commit, "start": f"{start:%Y-%m-%d %H:%M}"}
+        with lock:
+            _append(ledger, {**row, "wall_s": round(wall), "workers": workers})
 
     _write_params(p, root / "params.yaml")
     with ThreadPoolExecutor(max_workers=workers) as pool:
@@ -422,6 +424,56 @@ def partial(root: Path, results: Path) -> list[Path]:
     return written
 
 
+def adopt(results: Path, source: Path) -> list[Job]:
+    """Copy into ``results`` each finished run of the campaign ``source`` that this
+    campaign still lacks and would compute the same: same seed, cell and budget, and
+    the same :func:`~taec.methods.run.run_fingerprint`, which hashes only the params the
+    run's method reads (SAC ignores the latent box). Only methods without the VAE: a
+    skill method's fingerprint holds the VAE's bytes, which git does not keep. Each one
+    is listed in ``results/adopted.csv`` with its source, commit, start and wall time
+    (``jobs.csv`` lists the runs this campaign computed). Returns the jobs adopted."""
+    from taec.methods.registry import method_spec
+    from taec.methods.run import RunSpec, run_fingerprint
+    from taec.params import load_params
+
+    ours, theirs = (load_params(d / "params.yaml") for d in (results, source))
+    ledger = {r["job"]: r for r in _rows(source / "jobs.csv")}
+    taken = []
+    for job in jobs(campaign_params(results)):
+        if job.kind != "train" or _done(job, results) or not _done(job, source):
+            continue
+        if method_spec(job.method).needs_vae or job.name not in ledger:
+            continue
+        spec = RunSpec(job.scenario, job.method, job.seed, 0, "")
+        same = run_fingerprint(spec, ours) == run_fingerprint(spec, theirs)
+        if not same or ours.train.iterations != theirs.train.iterations:
+            print(f"not {job.name}: {source} ran it under other params")
+            continue
+        dest = results / job.run_rel
+        dest.mkdir(parents=True, exist_ok=True)
+        for name in ("curve.csv", "metrics.json", "timing.json"):
+            shutil.copyfile(source / job.run_rel / name, dest / name)
+        row = ledger[job.name]
+        _append(results / "adopted.csv", {"job": job.name, "source": source.name, **row})
+        taken.append(job)
+        print(f"adopted {job.name} from {source}")
+    return taken
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _append(path: Path, row: dict[str, object]) -> None:
+    new = not path.is_file()
+    with path.open("a", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(row))
+        if new:
+            w.writeheader()
+        w.writerow(row)
+
+
 def _curve(state: Path) -> list[dict]:
     return json.loads(state.read_text()).get("curve") or []
 
@@ -449,7 +501,7 @@ def report(results: Path) -> None:
 def main() -> None:
     """Command line (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("command", choices=["plan", "run", "partial", "report", "flags"])
+    ap.add_argument("command", choices=["plan", "run", "partial", "report", "flags", "adopt"])
     ap.add_argument("--root", type=Path, default=Path("/work/campaign"))
     ap.add_argument("--results", type=Path, default=HERE)
     ap.add_argument("--workers", type=int, default=2)
@@ -457,6 +509,7 @@ def main() -> None:
     ap.add_argument("--limit", type=int, default=None, help="at most this many runs")
     ap.add_argument("--no-scenarios", action="store_true", help="skip the reference drivers")
     ap.add_argument("--only", nargs="*", default=None, help="jobs whose name contains one")
+    ap.add_argument("--source", type=Path, help="adopt: the other campaign's results")
     a = ap.parse_args()
     if a.command == "plan":
         plan(a.results, a.workers)
@@ -464,6 +517,10 @@ def main() -> None:
         print(flags(a.results))
     elif a.command == "partial":
         partial(a.root, a.results)
+    elif a.command == "adopt":
+        if a.source is None:
+            ap.error("adopt needs --source: the results of the campaign to adopt runs from")
+        adopt(a.results, a.source)
     elif a.command == "run":
         run(a.root, a.results, a.workers, a.until, a.limit, not a.no_scenarios, a.only)
     else:
