@@ -302,11 +302,15 @@ def _run_job(job: Job, p: dict, root: Path, results: Path) -> float:
     t0 = time.time()
     _stage([*args, "--params", str(params), "--data", str(data)], log)
     wall = time.time() - t0
-    dest = results / job.run_rel
+    _copy_run(data / job.run_rel, results / job.run_rel)
+    return wall
+
+
+def _copy_run(src: Path, dest: Path) -> None:
+    """A finished run's small files, the ones the results keep in git."""
     dest.mkdir(parents=True, exist_ok=True)
     for name in ("curve.csv", "metrics.json", "timing.json"):
-        shutil.copyfile(data / job.run_rel / name, dest / name)
-    return wall
+        shutil.copyfile(src / name, dest / name)
 
 
 def _differences(a: object, b: object, key: str = "") -> list[str]:
@@ -386,9 +390,15 @@ def run(
             print(f"FAILED {job.name} (exit {err.returncode}): see {root / 'logs'}", flush=True)
             return
         print(f"done  {job.name} in {wall / 60:.1f} min", flush=True)
-        row = {"job": job.name, "commit": commit, "start": f"{start:%Y-%m-%d %H:%M}"}
+        row = {
+            "job": job.name,
+            "commit": commit,
+            "start": f"{start:%Y-%m-%d %H:%M}",
+            "wall_s": round(wall),
+            "workers": workers,
+        }
         with lock:
-            _append(ledger, {**row, "wall_s": round(wall), "workers": workers})
+            _append(ledger, row)
 
     _write_params(p, root / "params.yaml")
     with ThreadPoolExecutor(max_workers=workers) as pool:
@@ -449,12 +459,10 @@ def adopt(results: Path, source: Path) -> list[Job]:
         if not same or ours.train.iterations != theirs.train.iterations:
             print(f"not {job.name}: {source} ran it under other params")
             continue
-        dest = results / job.run_rel
-        dest.mkdir(parents=True, exist_ok=True)
-        for name in ("curve.csv", "metrics.json", "timing.json"):
-            shutil.copyfile(source / job.run_rel / name, dest / name)
-        row = ledger[job.name]
-        _append(results / "adopted.csv", {"job": job.name, "source": source.name, **row})
+        _copy_run(source / job.run_rel, results / job.run_rel)
+        _append(
+            results / "adopted.csv", {"job": job.name, "source": source.name, **ledger[job.name]}
+        )
         taken.append(job)
         print(f"adopted {job.name} from {source}")
     return taken

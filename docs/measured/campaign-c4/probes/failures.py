@@ -23,15 +23,17 @@ from mcap.reader import make_reader
 from taec.recording.index import INDEX_NAME, read_index
 
 
-def ego_track(mcap: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Speed [m/s] and steering [rad] of every step of one recorded episode, ``(steps,)`` each."""
-    speed, steer = [], []
+def ego_track(mcap: Path) -> np.ndarray:
+    """Time [s], speed [m/s] and steering [rad] of every step of one recorded episode,
+    ``(steps, 3)``."""
     with mcap.open("rb") as fh:
-        for _, _, msg in make_reader(fh).iter_messages(topics=["/ego"]):
-            m = json.loads(msg.data)
-            speed.append(m["speed_mps"])
-            steer.append(m["steer_rad"])
-    return np.asarray(speed), np.asarray(steer)
+        rows = [
+            (m["time_s"], m["speed_mps"], m["steer_rad"])
+            for m in (
+                json.loads(msg.data) for _, _, msg in make_reader(fh).iter_messages(topics=["/ego"])
+            )
+        ]
+    return np.asarray(rows)
 
 
 def main() -> None:
@@ -46,15 +48,15 @@ def main() -> None:
     ev = index[(index["kind"] == "eval") & (index["iteration"] >= a.from_iteration)]
     counts: Counter[str] = Counter()
     for _, r in ev.sort_values(["episode_seed", "iteration"]).iterrows():
-        speed, steer = ego_track(rec / Path(r["mcap"]).name)
-        last = max(1, int(round(a.last_s / 0.1)))
+        time_s, speed, steer = ego_track(rec / Path(r["mcap"]).name).T
+        last = time_s > time_s[-1] - a.last_s + 1e-6  # the steps of the last a.last_s s
         counts[r["termination"]] += 1
         print(
             f"it {r['iteration']:>6} seed {r['episode_seed']} {r['termination']:<9}"
             f" completion {r['road_completion']:.2f} steps {r['steps']:>3}"
             f" | max speed {speed.max():4.1f} | last {a.last_s:.0f} s: speed"
-            f" {speed[-last:].min():4.1f}-{speed[-last:].max():4.1f},"
-            f" |steer| max {np.abs(steer[-last:]).max():.2f}"
+            f" {speed[last].min():4.1f}-{speed[last].max():4.1f},"
+            f" |steer| max {np.abs(steer[last]).max():.2f}"
         )
     print(dict(counts))
 
