@@ -130,10 +130,12 @@ def run(name: str, what: str) -> dict[str, Any]:
             # On the highway (stock IDM plus the speed clamp, 50 cars: the slow one) 15 s
             # per episode: the ego stands after 2 s and the traffic queues behind it.
             out["min_npc_speed"] = min_npc_speed(name, 50, 150 if name == "highway" else None)
-        elif w == "rate":
-            out["ours_cars_per_s"] = new_cars_per_s(name, 20, stock=False)
-        elif w == "stock_rate":
-            out["stock_cars_per_s"] = new_cars_per_s(name, 20, stock=True)
+        elif w in ("rate", "stock_rate"):
+            # Both spawn from the same seeded RNG: over seeds 0-19 the per-seed counts
+            # matched but for 2 seeds, by one car each (2026-12-22). So 6 seeds judge the
+            # rate as well as 20, and the stock env's 25 s a seed make it worth it.
+            stock = w == "stock_rate"
+            out[f"{'stock' if stock else 'ours'}_cars_per_s"] = new_cars_per_s(name, 6, stock)
         elif w == "zero":
             out["zero_control"] = zero_control(name, 5)
         elif w == "fast":

@@ -36,7 +36,7 @@ def main() -> None:
         ref = reference_set(p.vehicle, v0, t, div.steer_grid, div.steer_grid, div.accel_grid)
         ref_turn = turn_deg(ref.states)
         rows = [("reference", ref_turn)]
-        for box in (1.0, 2.0):
+        for box in (1.0, 1.5, 2.0):
             z = latent_samples(model.config.latent_dim, box, 20_000, seed=0)
             rows.append((f"box {box:g}", turn_deg(decoder_skills(model, p.vehicle, v0, z)[1])))
         for name, d in rows:
