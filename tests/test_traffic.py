@@ -20,7 +20,7 @@ def _checks(name: str, what: str) -> dict[str, Any]:
 
 @pytest.mark.parametrize("name", ["highway", "roundabout", "intersection"])
 def test_no_npc_drives_backwards_with_the_ego_stopped(name: str) -> None:
-    # 50 episodes per scenario, the ego braking to a standstill in the traffic.
+    # 10 to 50 episodes per scenario (traffic_checks.run), the ego braking to a standstill.
     assert _checks(name, "reverse")["min_npc_speed"] >= 0.0
 
 

@@ -127,9 +127,14 @@ def run(name: str, what: str) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for w in what.split(","):
         if w == "reverse":
-            # On the highway (stock IDM plus the speed clamp, 50 cars: the slow one) 15 s
-            # per episode: the ego stands after 2 s and the traffic queues behind it.
-            out["min_npc_speed"] = min_npc_speed(name, 50, 150 if name == "highway" else None)
+            # Episodes per scenario from how often highway-env's own traffic reverses
+            # here (scenarios.stock_traffic, seeds 0-49, 2026-12-22): at the intersection
+            # in all 50, on the roundabout in 11 (the first at seed 0), on the highway's
+            # straight lanes in none (its stock IDM is kept; 10 episodes check that
+            # claim). On the highway 15 s an episode: the ego stands after 2 s and the
+            # traffic queues behind it.
+            episodes = {"highway": 10, "intersection": 10}.get(name, 50)
+            out["min_npc_speed"] = min_npc_speed(name, episodes, 150 if name == "highway" else None)
         elif w in ("rate", "stock_rate"):
             # Both spawn from the same seeded RNG: over seeds 0-19 the per-seed counts
             # matched but for 2 seeds, by one car each (2026-12-22). So 6 seeds judge the
