@@ -41,6 +41,13 @@ def min_npc_speed(name: str, episodes: int, max_steps: int | None = None) -> flo
     return float(low)
 
 
+# Seeds for the spawn-rate checks. Ours and stock intersection-v2 spawn from the same
+# seeded RNG: over seeds 0-19 the per-seed counts matched but for 2 seeds, by one car
+# each (2026-12-22). So 6 seeds judge the rate as well as 20, and the stock env's 25 s a
+# seed make that worth it.
+RATE_SEEDS = 6
+
+
 def new_cars_per_s(name: str, seeds: int, stock: bool) -> float:
     """Cars spawned per simulated second at the intersection, the ego braking to a stop.
 
@@ -135,12 +142,10 @@ def run(name: str, what: str) -> dict[str, Any]:
             # traffic queues behind it.
             episodes = {"highway": 10, "intersection": 10}.get(name, 50)
             out["min_npc_speed"] = min_npc_speed(name, episodes, 150 if name == "highway" else None)
-        elif w in ("rate", "stock_rate"):
-            # Both spawn from the same seeded RNG: over seeds 0-19 the per-seed counts
-            # matched but for 2 seeds, by one car each (2026-12-22). So 6 seeds judge the
-            # rate as well as 20, and the stock env's 25 s a seed make it worth it.
-            stock = w == "stock_rate"
-            out[f"{'stock' if stock else 'ours'}_cars_per_s"] = new_cars_per_s(name, 6, stock)
+        elif w == "rate":
+            out["ours_cars_per_s"] = new_cars_per_s(name, RATE_SEEDS, stock=False)
+        elif w == "stock_rate":
+            out["stock_cars_per_s"] = new_cars_per_s(name, RATE_SEEDS, stock=True)
         elif w == "zero":
             out["zero_control"] = zero_control(name, 5)
         elif w == "fast":
