@@ -63,16 +63,21 @@ def main() -> None:
         n1, n2 = params.train.eval_episodes, a.episodes - params.train.eval_episodes
         rate = {
             key: (first[key] * n1 + rest[key] * n2) / a.episodes
-            for key in ("success_rate", "crash_rate", "off_road_rate", "timeout_rate")
+            for key in (
+                "success_rate",
+                "crash_rate",
+                "off_road_rate",
+                "timeout_rate",
+                "mean_decisions",
+            )
         }
         wins = round(rate["success_rate"] * a.episodes)
         lo, hi = wilson_interval(wins, a.episodes)
-        decisions = (first["mean_decisions"] * n1 + rest["mean_decisions"] * n2) / a.episodes
         print(
             f"k {k:>2}: success {rate['success_rate']:.2f} [{lo:.2f}, {hi:.2f}] of {a.episodes}"
             f" (first {n1}: {first['success_rate']:.2f}) | crash {rate['crash_rate']:.2f}"
             f" off road {rate['off_road_rate']:.2f} timeout {rate['timeout_rate']:.2f}"
-            f" | {decisions:.1f} decisions/episode | {time.perf_counter() - t0:.0f} s",
+            f" | {rate['mean_decisions']:.1f} decisions/episode | {time.perf_counter() - t0:.0f} s",
             flush=True,
         )
 
