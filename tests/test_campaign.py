@@ -214,3 +214,64 @@ def test_adopt_takes_only_runs_this_campaign_would_compute_the_same(tmp_path: Pa
         (j.name, "box", "abc1234") for j in taken
     ]
     assert c.adopt(ours, box) == []  # what it has, it keeps
+
+
+def test_a_claimed_job_is_skipped_and_a_dead_runners_claim_ends_with_it(tmp_path: Path) -> None:
+    import subprocess
+
+    c = _campaign()
+    job = c.jobs(c.campaign_params())[0]
+    with c._claim(job, tmp_path) as first:
+        with c._claim(job, tmp_path) as second:
+            assert first and not second
+    lock = tmp_path / "claims" / f"{job.stem}.lock"
+    holder = subprocess.Popen(  # another runner, killed while it holds the claim
+        [
+            sys.executable,
+            "-c",
+            f"import fcntl, time; f = open({str(lock)!r}, 'w'); fcntl.flock(f, fcntl.LOCK_EX);"
+            " print('held', flush=True); time.sleep(60)",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+    with c._claim(job, tmp_path) as mine:
+        assert not mine
+    holder.kill()
+    holder.wait()
+    with c._claim(job, tmp_path) as mine:
+        assert mine
+
+
+def test_run_skips_jobs_another_runner_holds_or_has_finished(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    c = _campaign()
+    root, results = tmp_path / "root", tmp_path / "results"
+    a, b, d = c.jobs(c.campaign_params(results))[:3]
+    ran: list[str] = []
+
+    def fake_run(job, p, root_, results_):  # type: ignore[no-untyped-def]
+        ran.append(job.name)
+        if job == a:  # meanwhile, another runner finishes b
+            (results / b.run_rel).mkdir(parents=True)
+            (results / b.run_rel / "curve.csv").write_text("iteration\n0\n")
+        return 1.0
+
+    monkeypatch.setattr(c, "_run_job", fake_run)
+    monkeypatch.setattr(c, "_prerequisites", lambda *args: None)
+    monkeypatch.setattr(c, "_commit", lambda: "abc1234")
+    with c._claim(d, root) as held:  # another runner is on d
+        assert held
+        c.run(
+            root,
+            results,
+            workers=1,
+            until=None,
+            limit=None,
+            scenarios=False,
+            only=[a.name, b.name, d.name],
+        )
+    assert ran == [a.name]
+    assert [r["job"] for r in c._rows(results / "jobs.csv")] == [a.name]

@@ -36,9 +36,11 @@ commit; ``jobs.csv`` records each run's commit, start and wall time.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import csv
 import datetime as dt
+import fcntl
 import json
 import os
 import shutil
@@ -46,6 +48,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -276,6 +279,25 @@ def _scenarios(p: dict, root: Path, results: Path) -> None:
             _keep(DataLayout(shared).scenario(name) / "summary.json", out)
 
 
+@contextlib.contextmanager
+def _claim(job: Job, root: Path) -> Iterator[bool]:
+    """Yield True while this process holds ``job``'s lock file under ``root/claims/``, False
+    if another runner holds it. An OS lock (flock), not a marker file: it ends with the
+    process that holds it, so a killed runner leaves no stale claim behind."""
+    path = root / "claims" / f"{job.stem}.lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            yield False
+            return
+        try:
+            yield True
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
 def _keep(src: Path, dest: Path) -> None:
     dest.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(src, dest)
@@ -379,16 +401,23 @@ def run(
         if deadline and start + dt.timedelta(minutes=_minutes(job, results)) > deadline:
             print(f"skip {job.name}: would not end before {until}", flush=True)
             return
-        with lock:
-            _prerequisites(p, {(job.horizon, job.latent)}, root, results)
-        start = dt.datetime.now()
-        commit = _commit()  # at each start: the worktree may move to a bit-identical commit
-        print(f"start {job.name} at {start:%H:%M}", flush=True)
-        try:
-            wall = _run_job(job, p, root, results)
-        except subprocess.CalledProcessError as err:  # the others go on; its log says why
-            print(f"FAILED {job.name} (exit {err.returncode}): see {root / 'logs'}", flush=True)
-            return
+        # the to-do list was fixed at launch: another runner on this root may have finished
+        # the job since, or be running it now
+        with _claim(job, root) as mine:
+            if not mine or _done(job, results):
+                why = "another runner has it" if not mine else "finished meanwhile"
+                print(f"skip {job.name}: {why}", flush=True)
+                return
+            with lock:
+                _prerequisites(p, {(job.horizon, job.latent)}, root, results)
+            start = dt.datetime.now()
+            commit = _commit()  # at each start: the worktree may move to a bit-identical commit
+            print(f"start {job.name} at {start:%H:%M}", flush=True)
+            try:
+                wall = _run_job(job, p, root, results)
+            except subprocess.CalledProcessError as err:  # the others go on; its log says why
+                print(f"FAILED {job.name} (exit {err.returncode}): see {root / 'logs'}", flush=True)
+                return
         print(f"done  {job.name} in {wall / 60:.1f} min", flush=True)
         row = {
             "job": job.name,
