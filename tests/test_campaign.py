@@ -275,3 +275,45 @@ def test_run_skips_jobs_another_runner_holds_or_has_finished(
         )
     assert ran == [a.name]
     assert [r["job"] for r in c._rows(results / "jobs.csv")] == [a.name]
+
+
+def test_a_finished_runs_ledger_row_does_not_wait_for_another_jobs_build(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import itertools
+    import threading
+    import time
+
+    c = _campaign()
+    root, results = tmp_path / "root", tmp_path / "results"
+    a, b = c.jobs(c.campaign_params(results))[:2]
+    building, release = threading.Event(), threading.Event()
+    calls = itertools.count()
+
+    def slow_second_build(*args):  # type: ignore[no-untyped-def]
+        if next(calls) == 1:  # the second job's prerequisites: a long VAE build
+            building.set()
+            release.wait(10)
+
+    def fake_run(job, p, root_, results_):  # type: ignore[no-untyped-def]
+        building.wait(10)  # finishes while the other job's build holds the build lock
+        return 1.0
+
+    monkeypatch.setattr(c, "_run_job", fake_run)
+    monkeypatch.setattr(c, "_prerequisites", slow_second_build)
+    monkeypatch.setattr(c, "_commit", lambda: "abc1234")
+    runner = threading.Thread(
+        target=c.run,
+        args=(root, results, 2, None, None),
+        kwargs={"scenarios": False, "only": [a.name, b.name]},
+    )
+    runner.start()
+    ledger = results / "jobs.csv"
+    deadline = time.monotonic() + 5
+    while not ledger.is_file() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    written_during_build = ledger.is_file() and not release.is_set()
+    release.set()
+    runner.join(20)
+    assert written_during_build
+    assert len(c._rows(ledger)) == 2

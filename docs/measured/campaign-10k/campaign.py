@@ -393,6 +393,7 @@ def run(
     results.mkdir(parents=True, exist_ok=True)
     _same_params_as_before(p, results / "params.yaml")
     lock = threading.Lock()  # one prerequisite build at a time; each job waits for its own
+    ledger_lock = threading.Lock()  # apart: a finished run's row must not wait for a build
     _write_params(p, results / "params.yaml")
     ledger = results / "jobs.csv"
 
@@ -426,7 +427,7 @@ def run(
             "wall_s": round(wall),
             "workers": workers,
         }
-        with lock:
+        with ledger_lock:
             _append(ledger, row)
 
     _write_params(p, root / "params.yaml")
