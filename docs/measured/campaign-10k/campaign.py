@@ -18,10 +18,15 @@ same bytes, so runs from different sessions share one skill space.
         --results /work/main/docs/measured/campaign-10k --until 15:30
     python docs/measured/campaign-10k/campaign.py partial --root /work/campaign  # see below
     python docs/measured/campaign-10k/campaign.py report              # aggregate stage
+    python docs/measured/campaign-10k/campaign.py adopt --results R --source S  # see below
 
 ``partial`` copies the evaluations so far of each run in flight (its checkpoint's
 ``state.json``) to ``--results/partial/``, before a session ends: those are the only
 figures of an unfinished run that outlive the machine.
+
+``adopt`` copies from another campaign's results the finished runs this one would
+compute bit for bit (same run fingerprint: a baseline does not read the latent box),
+and lists them in ``adopted.csv``.
 
 Order: seed 0 of every train cell, then seed 1, then seed 2, then the ablation by seed,
 so that the baselines never wait for the end. Run it in a ``git worktree`` on a fixed
@@ -31,9 +36,11 @@ commit; ``jobs.csv`` records each run's commit, start and wall time.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import csv
 import datetime as dt
+import fcntl
 import json
 import os
 import shutil
@@ -41,6 +48,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -271,6 +279,25 @@ def _scenarios(p: dict, root: Path, results: Path) -> None:
             _keep(DataLayout(shared).scenario(name) / "summary.json", out)
 
 
+@contextlib.contextmanager
+def _claim(job: Job, root: Path) -> Iterator[bool]:
+    """Yield True while this process holds ``job``'s lock file under ``root/claims/``, False
+    if another runner holds it. An OS lock (flock), not a marker file: it ends with the
+    process that holds it, so a killed runner leaves no stale claim behind."""
+    path = root / "claims" / f"{job.stem}.lock"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            yield False
+            return
+        try:
+            yield True
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
 def _keep(src: Path, dest: Path) -> None:
     dest.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(src, dest)
@@ -297,11 +324,15 @@ def _run_job(job: Job, p: dict, root: Path, results: Path) -> float:
     t0 = time.time()
     _stage([*args, "--params", str(params), "--data", str(data)], log)
     wall = time.time() - t0
-    dest = results / job.run_rel
+    _copy_run(data / job.run_rel, results / job.run_rel)
+    return wall
+
+
+def _copy_run(src: Path, dest: Path) -> None:
+    """A finished run's small files, the ones the results keep in git."""
     dest.mkdir(parents=True, exist_ok=True)
     for name in ("curve.csv", "metrics.json", "timing.json"):
-        shutil.copyfile(data / job.run_rel / name, dest / name)
-    return wall
+        shutil.copyfile(src / name, dest / name)
 
 
 def _differences(a: object, b: object, key: str = "") -> list[str]:
@@ -362,6 +393,7 @@ def run(
     results.mkdir(parents=True, exist_ok=True)
     _same_params_as_before(p, results / "params.yaml")
     lock = threading.Lock()  # one prerequisite build at a time; each job waits for its own
+    ledger_lock = threading.Lock()  # apart: a finished run's row must not wait for a build
     _write_params(p, results / "params.yaml")
     ledger = results / "jobs.csv"
 
@@ -370,23 +402,33 @@ def run(
         if deadline and start + dt.timedelta(minutes=_minutes(job, results)) > deadline:
             print(f"skip {job.name}: would not end before {until}", flush=True)
             return
-        with lock:
-            _prerequisites(p, {(job.horizon, job.latent)}, root, results)
-        start = dt.datetime.now()
-        commit = _commit()  # at each start: the worktree may move to a bit-identical commit
-        print(f"start {job.name} at {start:%H:%M}", flush=True)
-        try:
-            wall = _run_job(job, p, root, results)
-        except subprocess.CalledProcessError as err:  # the others go on; its log says why
-            print(f"FAILED {job.name} (exit {err.returncode}): see {root / 'logs'}", flush=True)
-            return
+        # the to-do list was fixed at launch: another runner on this root may have finished
+        # the job since, or be running it now
+        with _claim(job, root) as mine:
+            if not mine or _done(job, results):
+                why = "another runner has it" if not mine else "finished meanwhile"
+                print(f"skip {job.name}: {why}", flush=True)
+                return
+            with lock:
+                _prerequisites(p, {(job.horizon, job.latent)}, root, results)
+            start = dt.datetime.now()
+            commit = _commit()  # at each start: the worktree may move to a bit-identical commit
+            print(f"start {job.name} at {start:%H:%M}", flush=True)
+            try:
+                wall = _run_job(job, p, root, results)
+            except subprocess.CalledProcessError as err:  # the others go on; its log says why
+                print(f"FAILED {job.name} (exit {err.returncode}): see {root / 'logs'}", flush=True)
+                return
         print(f"done  {job.name} in {wall / 60:.1f} min", flush=True)
-        with lock, ledger.open("a", newline="") as fh:
-            new = fh.tell() == 0
-            w = csv.writer(fh)
-            if new:
-                w.writerow(["job", "commit", "start", "wall_s", "workers"])
-            w.writerow([job.name, commit, f"{start:%Y-%m-%d %H:%M}", round(wall), workers])
+        row = {
+            "job": job.name,
+            "commit": commit,
+            "start": f"{start:%Y-%m-%d %H:%M}",
+            "wall_s": round(wall),
+            "workers": workers,
+        }
+        with ledger_lock:
+            _append(ledger, row)
 
     _write_params(p, root / "params.yaml")
     with ThreadPoolExecutor(max_workers=workers) as pool:
@@ -422,6 +464,54 @@ def partial(root: Path, results: Path) -> list[Path]:
     return written
 
 
+def adopt(results: Path, source: Path) -> list[Job]:
+    """Copy into ``results`` each finished run of the campaign ``source`` that this
+    campaign still lacks and would compute the same: same seed, cell and budget, and
+    the same :func:`~taec.methods.run.run_fingerprint`, which hashes only the params the
+    run's method reads (SAC ignores the latent box). Only methods without the VAE: a
+    skill method's fingerprint holds the VAE's bytes, which git does not keep. Each one
+    is listed in ``results/adopted.csv`` with its source, commit, start and wall time
+    (``jobs.csv`` lists the runs this campaign computed). Returns the jobs adopted."""
+    from taec.methods.registry import method_spec
+    from taec.methods.run import RunSpec, run_fingerprint
+    from taec.params import load_params
+
+    ours, theirs = (load_params(d / "params.yaml") for d in (results, source))
+    ledger = {r["job"]: r for r in _rows(source / "jobs.csv")}
+    taken = []
+    for job in jobs(campaign_params(results)):
+        if job.kind != "train" or _done(job, results) or not _done(job, source):
+            continue
+        if method_spec(job.method).needs_vae or job.name not in ledger:
+            continue
+        spec = RunSpec(job.scenario, job.method, job.seed, 0, "")
+        same = run_fingerprint(spec, ours) == run_fingerprint(spec, theirs)
+        if not same or ours.train.iterations != theirs.train.iterations:
+            print(f"not {job.name}: {source} ran it under other params")
+            continue
+        _copy_run(source / job.run_rel, results / job.run_rel)
+        _append(
+            results / "adopted.csv", {"job": job.name, "source": source.name, **ledger[job.name]}
+        )
+        taken.append(job)
+        print(f"adopted {job.name} from {source}")
+    return taken
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _append(path: Path, row: dict[str, object]) -> None:
+    new = not path.is_file()
+    with path.open("a", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(row))
+        if new:
+            w.writeheader()
+        w.writerow(row)
+
+
 def _curve(state: Path) -> list[dict]:
     return json.loads(state.read_text()).get("curve") or []
 
@@ -449,7 +539,7 @@ def report(results: Path) -> None:
 def main() -> None:
     """Command line (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("command", choices=["plan", "run", "partial", "report", "flags"])
+    ap.add_argument("command", choices=["plan", "run", "partial", "report", "flags", "adopt"])
     ap.add_argument("--root", type=Path, default=Path("/work/campaign"))
     ap.add_argument("--results", type=Path, default=HERE)
     ap.add_argument("--workers", type=int, default=2)
@@ -457,6 +547,7 @@ def main() -> None:
     ap.add_argument("--limit", type=int, default=None, help="at most this many runs")
     ap.add_argument("--no-scenarios", action="store_true", help="skip the reference drivers")
     ap.add_argument("--only", nargs="*", default=None, help="jobs whose name contains one")
+    ap.add_argument("--source", type=Path, help="adopt: the other campaign's results")
     a = ap.parse_args()
     if a.command == "plan":
         plan(a.results, a.workers)
@@ -464,6 +555,10 @@ def main() -> None:
         print(flags(a.results))
     elif a.command == "partial":
         partial(a.root, a.results)
+    elif a.command == "adopt":
+        if a.source is None:
+            ap.error("adopt needs --source: the results of the campaign to adopt runs from")
+        adopt(a.results, a.source)
     elif a.command == "run":
         run(a.root, a.results, a.workers, a.until, a.limit, not a.no_scenarios, a.only)
     else:
