@@ -140,9 +140,7 @@ def test_no_runs_gives_every_claim_untested_in_the_papers_order() -> None:
     assert list(df["measured"]) == [
         *["no runs"] * 11,
         *["no runs of sac, ppo"] * 3,
-        "T10 z5 or its rivals not run",
-        "T1 or longer horizons not run",
-        "fewer than two horizons with 2+ latents",
+        *["no runs"] * 3,
     ]
 
 
@@ -437,24 +435,50 @@ def test_raw_below_half_short_and_low_is_untested() -> None:
     assert rows[RAW["highway"]] == ("sac best 40%, ppo best 30% (19,000 iterations)", "untested")
 
 
-def _ablation_grid(finals: dict[tuple[int, int], float], end: int = 20_000) -> list[CellRuns]:
-    """One seed per setting whose last three evaluations equal ``finals[setting]``."""
+PAPER_GRID = [(t, z) for t in (1, 10, 20) for z in (2, 5, 10)]
+AT_20K = " (mean success over the evaluations to 20,000 iterations) [1 seed]"
+
+
+def _ablation_grid(
+    means: dict[tuple[int, int], float], end: int = 20_000, fill: float = 0.0
+) -> list[CellRuns]:
+    """One seed per setting of the paper's 3 x 3 grid (and any other in ``means``), at
+    ``means[setting]`` (else ``fill``) from the first evaluation on: a learning-curve mean
+    equal to that value. Evaluations every ``end / 4``."""
     every = end // 4
-    return [_ablation(t, z, [0.0, 0.0, f, f, f], every) for (t, z), f in finals.items()]
+    settings = {**dict.fromkeys(PAPER_GRID, fill), **means}
+    return [_ablation(t, z, [0.0, f, f, f, f], every) for (t, z), f in settings.items()]
+
+
+def _table(means: dict[tuple[int, int], float], fill: float = 0.0) -> str:
+    """The measured string's grid, in the paper's order, as the report prints it."""
+    return ", ".join(f"T{t} z{z} {means.get((t, z), fill):.0%}" for t, z in PAPER_GRID)
 
 
 def test_ablation_all_three_reproduced() -> None:
-    grid = {(10, 5): 0.9, (1, 2): 0.1, (10, 2): 0.5, (20, 10): 0.8, (20, 5): 0.7}
+    grid = {
+        **{(1, z): 0.1 for z in (2, 5, 10)},  # T1: a tie, so it needs z2
+        (10, 2): 0.5, (10, 5): 0.9, (10, 10): 0.8,  # T10 needs z5
+        (20, 2): 0.2, (20, 5): 0.6, (20, 10): 0.8,  # T20 needs z10
+    }  # fmt: skip
     rows = _rows([], _ablation_grid(grid))
-    assert rows[ABL_BEST] == (
-        "T1 z2 10%, T10 z2 50%, T10 z5 90%, T20 z5 70%, T20 z10 80% (20,000 iterations)",
-        "reproduced",
-    )
-    assert rows[ABL_T1] == ("best T1 10% vs best T>1 90% (20,000 iterations)", "reproduced")
+    assert rows[ABL_BEST] == (_table(grid) + AT_20K, "reproduced")  # 90 % vs 80 %
+    assert rows[ABL_T1] == ("best T1 10% vs best T>1 90%" + AT_20K, "reproduced")
     assert rows[ABL_Z] == (
-        "best latent per horizon: T10 z5, T20 z10 (20,000 iterations)",
+        "latent each horizon needs (smallest within 5 points of its best): T1 z2, T10 z5,"
+        " T20 z10" + AT_20K,
         "reproduced",
     )
+
+
+def test_ablation_judges_learning_speed_not_the_final_window() -> None:
+    # equal finals (90 %), but T20 z5 reaches it at the third evaluation: means 90 % vs 45 %
+    cells = _ablation_grid({(10, 5): 0.9})
+    cells = [c for c in cells if (c.spec.horizon, c.spec.latent) != (20, 5)]
+    cells.append(_ablation(20, 5, [0.0, 0.0, 0.0, 0.9, 0.9], 5000))
+    rows = _rows([], cells)
+    assert rows[ABL_BEST][1] == "reproduced"
+    assert "T20 z5 45%" in rows[ABL_BEST][0]
 
 
 @pytest.mark.parametrize(
@@ -468,59 +492,100 @@ def test_ablation_best_setting_margin(t10z5: float, verdict: str) -> None:
 
 @pytest.mark.parametrize(
     ("t1", "verdict"),
-    [(0.4, "reproduced"), (0.55, "partly"), (0.6, "not reproduced"), (0.7, "not reproduced")],
+    [(0.4, "reproduced"), (0.55, "partly"), (0.58, "not reproduced"), (0.7, "not reproduced")],
 )
 def test_ablation_horizon_one_gap(t1: float, verdict: str) -> None:
-    # the best longer horizon is 60 %: a gap of 20, 5, 0 and -10 points
+    # the best longer horizon is 60 %: a gap of 20, 5 (a tie's edge: partly), 2 and -10 points
     rows = _rows([], _ablation_grid({(1, 5): t1, (10, 5): 0.6, (20, 5): 0.3}))
     assert rows[ABL_T1][1] == verdict
 
 
+def _rows_of(t1: list[float], t10: list[float], t20: list[float]) -> dict:
+    """A grid from its three rows, each over the latents (2, 5, 10)."""
+    means = {
+        (t, z): f
+        for t, row in ((1, t1), (10, t10), (20, t20))
+        for z, f in zip((2, 5, 10), row, strict=True)
+    }
+    return means
+
+
 @pytest.mark.parametrize(
-    ("finals", "shown", "verdict"),
+    ("means", "needed", "verdict"),
     [
-        # the same best latent at both horizons: rising but not growing
-        ({(10, 2): 0.1, (10, 5): 0.9, (20, 5): 0.8, (20, 10): 0.2}, "T10 z5, T20 z5", "partly"),
-        # the best latent shrinks with the horizon
+        # every horizon needs z5: the latent does not grow
         (
-            {(10, 5): 0.2, (10, 10): 0.9, (20, 5): 0.8, (20, 10): 0.2},
-            "T10 z10, T20 z5",
+            _rows_of([0.1, 0.5, 0.2], [0.1, 0.9, 0.2], [0.1, 0.8, 0.2]),
+            "z5, z5, z5",
             "not reproduced",
         ),
-        # a tie picks the smaller latent (z2 at T10), so z still grows to 5 at T20
-        ({(10, 2): 0.5, (10, 5): 0.5, (20, 2): 0.1, (20, 5): 0.8}, "T10 z2, T20 z5", "reproduced"),
+        # it shrinks with the horizon
+        (
+            _rows_of([0.1, 0.2, 0.7], [0.2, 0.9, 0.3], [0.8, 0.2, 0.1]),
+            "z10, z5, z2",
+            "not reproduced",
+        ),
+        # ties pick the smaller latent: 53 % at T10 z5 ties 50 % at z2, 80 % at T20 z5 ties
+        # 82 % at z10; z2, z2, z5 still grows
+        (_rows_of([0.3, 0.3, 0.3], [0.5, 0.53, 0.2], [0.1, 0.8, 0.82]), "z2, z2, z5", "reproduced"),
+        # grows from T1 to T20 but not on the way
+        (_rows_of([0.1, 0.6, 0.1], [0.9, 0.1, 0.1], [0.1, 0.1, 0.7]), "z5, z2, z10", "partly"),
     ],
 )
 def test_ablation_latent_per_horizon(
-    finals: dict[tuple[int, int], float], shown: str, verdict: str
+    means: dict[tuple[int, int], float], needed: str, verdict: str
 ) -> None:
-    rows = _rows([], _ablation_grid(finals))
-    assert rows[ABL_Z] == (f"best latent per horizon: {shown} (20,000 iterations)", verdict)
+    rows = _rows([], _ablation_grid(means))
+    shown = ", ".join(f"T{t} {z}" for t, z in zip((1, 10, 20), needed.split(", "), strict=True))
+    assert rows[ABL_Z] == (
+        f"latent each horizon needs (smallest within 5 points of its best): {shown}" + AT_20K,
+        verdict,
+    )
+
+
+def test_ablation_a_grid_within_five_points_ranks_nothing_but_refutes_a_poor_t1() -> None:
+    means = {k: 1.0 for k in PAPER_GRID} | {(1, 2): 0.96, (10, 5): 0.97}
+    rows = _rows([], _ablation_grid(means))
+    unranked = "; every setting within 5 points: the scenario does not rank them"
+    assert rows[ABL_BEST] == (_table(means) + AT_20K + unranked, "untested")
+    assert rows[ABL_Z][1] == "untested"
+    assert rows[ABL_Z][0].endswith(AT_20K + unranked)
+    assert rows[ABL_T1] == ("best T1 100% vs best T>1 100%" + AT_20K, "not reproduced")
 
 
 def test_ablation_short_runs_are_untested_but_show_their_figures() -> None:
-    grid = _ablation_grid({(10, 5): 0.9, (1, 5): 0.1, (10, 2): 0.5, (1, 2): 0.2}, end=10_000)
-    rows = _rows([], grid)
-    assert rows[ABL_BEST] == (
-        "T1 z2 20%, T1 z5 10%, T10 z2 50%, T10 z5 90% (10,000 iterations)",
-        "untested",
-    )
-    assert rows[ABL_T1] == ("best T1 20% vs best T>1 90% (10,000 iterations)", "untested")
-    assert rows[ABL_Z] == ("best latent per horizon: T1 z2, T10 z5 (10,000 iterations)", "untested")
+    means = {(10, 5): 0.9, (1, 5): 0.1}
+    rows = _rows([], _ablation_grid(means, end=8000))  # evaluations to 8,000 < 10,000
+    at = " (mean success over the evaluations to 8,000 iterations) [1 seed] (< 10,000)"
+    assert rows[ABL_BEST] == (_table(means) + at, "untested")
+    assert rows[ABL_T1] == ("best T1 10% vs best T>1 90%" + at, "untested")
+    assert rows[ABL_Z][1] == "untested"
+    # 10,000 is enough: the paper's budget for its "learns" claims
+    assert _rows([], _ablation_grid(means, end=10_000))[ABL_BEST][1] == "reproduced"
 
 
-def test_ablation_needs_rivals_and_both_horizon_kinds() -> None:
-    only = _rows([], _ablation_grid({(10, 5): 0.9}))
-    assert only[ABL_BEST] == ("T10 z5 or its rivals not run", "untested")
-    assert only[ABL_T1] == ("T1 or longer horizons not run", "untested")
-    assert only[ABL_Z] == ("fewer than two horizons with 2+ latents", "untested")
-    # a setting whose seeds are all missing is not a rival
+def test_ablation_needs_the_whole_paper_grid_and_ignores_other_latents() -> None:
+    only = _rows([], [_ablation(10, 5, [0.0, 0.9], 10_000)])
+    absent = "not run: " + ", ".join(f"T{t} z{z}" for t, z in PAPER_GRID if (t, z) != (10, 5))
+    assert only[ABL_BEST] == (absent, "untested")
+    assert only[ABL_T1] == (absent, "untested")
+    assert only[ABL_Z] == (absent, "untested")
+    # a setting whose seeds are all missing is not run
     missing = CellRuns(
         CellSpec("ablation", "highway", "taec", "T1_z2", Path("."), (0,), 10_000, 1, 2), missing=[0]
     )
-    rows = _rows([], [*_ablation_grid({(10, 5): 0.9}), missing])
-    assert rows[ABL_BEST] == ("T10 z5 or its rivals not run", "untested")
-    assert rows[ABL_T1] == ("T1 or longer horizons not run", "untested")
+    grid = [c for c in _ablation_grid({(10, 5): 0.9}) if c.spec.name != "T1_z2"]
+    assert _rows([], [*grid, missing])[ABL_BEST] == ("not run: T1 z2", "untested")
+    # T10 z3 (the authors' final latent, beyond the paper's grid) is no rival and not shown
+    rows = _rows([], _ablation_grid({(10, 5): 0.9, (10, 3): 1.0}))
+    assert rows[ABL_BEST] == (_table({(10, 5): 0.9}) + AT_20K, "reproduced")
+
+
+def test_ablation_seed_counts_are_shown() -> None:
+    cells = _ablation_grid({(10, 5): 0.9})
+    two = CellRuns(cells[4].spec, curves={0: cells[4].curves[0], 1: cells[4].curves[0]})
+    rows = _rows([], [*cells[:4], two, *cells[5:]])
+    assert rows[ABL_BEST][0].endswith("[1-2 seeds]")
 
 
 def test_every_verdict_is_one_of_the_four() -> None:
@@ -640,24 +705,24 @@ def test_flat_worst_margins_and_ties() -> None:
 
 
 @pytest.mark.parametrize(
-    ("finals", "verdict"),
+    ("means", "verdict"),
     [
         ({(10, 5): 0.75, (20, 5): 0.8}, "reproduced"),  # gap exactly -0.05
         ({(10, 5): 0.65, (20, 5): 0.8}, "partly"),  # gap exactly -0.15
     ],
 )
 def test_ablation_best_setting_margins_are_inclusive(
-    finals: dict[tuple[int, int], float], verdict: str
+    means: dict[tuple[int, int], float], verdict: str
 ) -> None:
-    assert _rows([], _ablation_grid(finals))[ABL_BEST][1] == verdict
+    assert _rows([], _ablation_grid(means))[ABL_BEST][1] == verdict
 
 
 def test_ablation_horizon_one_gap_is_inclusive_and_any_longer_horizon_counts() -> None:
     rows = _rows([], _ablation_grid({(1, 5): 0.5, (10, 5): 0.6}))  # gap exactly 0.1
-    assert rows[ABL_T1] == ("best T1 50% vs best T>1 60% (20,000 iterations)", "reproduced")
-    # T = 2 is a longer horizon too
-    rows = _rows([], _ablation_grid({(1, 5): 0.2, (2, 5): 0.9}))
-    assert rows[ABL_T1] == ("best T1 20% vs best T>1 90% (20,000 iterations)", "reproduced")
+    assert rows[ABL_T1] == ("best T1 50% vs best T>1 60%" + AT_20K, "reproduced")
+    # T = 20 is a longer horizon too
+    rows = _rows([], _ablation_grid({(1, 5): 0.2, (20, 2): 0.9}))
+    assert rows[ABL_T1] == ("best T1 20% vs best T>1 90%" + AT_20K, "reproduced")
     # T1 best of all: the longer horizons' best is shown, not T1's
     rows = _rows([], _ablation_grid({(1, 5): 0.7, (10, 5): 0.6}))
-    assert rows[ABL_T1] == ("best T1 70% vs best T>1 60% (20,000 iterations)", "not reproduced")
+    assert rows[ABL_T1] == ("best T1 70% vs best T>1 60%" + AT_20K, "not reproduced")

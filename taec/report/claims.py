@@ -12,7 +12,9 @@ Claims about where methods *converge* are judged only on runs that every seed to
 least ``CONVERGED_ITERATIONS``; below that a method that has not learnt yet would look
 like one that never learns. Claims that bound a curve can be refuted sooner: "SAC and
 PPO stay below 50 %" by either method passing 50 %, "Flat TaEc-RL is near 0 %" by its
-seed-mean success passing 50 %. The thresholds below are the paper's, not parameters.
+seed-mean success passing 50 %. The ablation's claims are about how fast a setting
+learns: they are judged on the mean of its learning curve over the budget, from the paper's
+10k on (:func:`_ablation`). The thresholds below are the paper's, not parameters.
 """
 
 from __future__ import annotations
@@ -240,58 +242,92 @@ def _raw_below_half(cells: dict[tuple[str, str], CellRuns], window: int) -> list
     return out
 
 
-def _ablation(ablation: dict[tuple[int, int], CellRuns], window: int) -> list[Verdict]:
-    loaded = {k: c for k, c in ablation.items() if c.curves}
-    finals = {k: _final(c, window) for k, c in loaded.items()}
-    covered = min((c.covered_iterations for c in loaded.values()), default=0)
-    short = covered < CONVERGED_ITERATIONS
-    table = ", ".join(f"T{t} z{z} {f:.0%}" for (t, z), f in sorted(finals.items()))
-    at = f" ({covered:,} iterations)"
-    out = []
+# Paper, Sec. IV-D: the ablation grid on the highway. Settings a campaign adds (z = 3, the
+# authors' final latent) are shown in the report's tables but are not the claims' rivals.
+_ABLATION_GRID = tuple((t, z) for t in (1, 10, 20) for z in (2, 5, 10))
+_TIE = 0.05
+"""Learning-curve means closer than this are a tie. A setting's mean pools about 600
+episodes (3 seeds x 10 evaluations x 20 episodes): its binomial standard error is at most
+0.02, so 5 points is about two standard errors of a difference."""
 
-    label = "ablation: T = 10, z = 5 is the best setting"
-    if (10, 5) not in finals or len(finals) < 2:
-        out.append(Verdict(label, "best", "T10 z5 or its rivals not run", "untested"))
-    else:
-        best_other = max(f for k, f in finals.items() if k != (10, 5))
-        gap = finals[(10, 5)] - best_other
-        v = (
-            "reproduced"
-            if _at_least(gap, -0.05)
-            else "partly"
-            if _at_least(gap, -0.15)
-            else "not reproduced"
+
+def _learning_mean(runs: CellRuns, budget: int) -> float:
+    """Seed-mean success averaged over the evaluations after iteration 0 up to ``budget``
+    (in [0, 1]): the area under the learning curve per iteration, the paper's measure of
+    how fast a setting learns. Iteration 0, the untrained policy, is left out."""
+    m = runs.mean
+    return float(m.loc[(m["iteration"] > 0) & (m["iteration"] <= budget), "success_rate"].mean())
+
+
+def _needed_latent(row: dict[int, float]) -> int:
+    """The smallest latent within :data:`_TIE` of its horizon's best: what the horizon needs."""
+    best = max(row.values())
+    return min(z for z, f in row.items() if _at_least(f, best - _TIE))
+
+
+def _graded(gap: float, full: float, part: float) -> str:
+    """``reproduced`` from a gap of ``full`` up, ``partly`` from ``part``, else not."""
+    return (
+        "reproduced"
+        if _at_least(gap, full)
+        else "partly"
+        if _at_least(gap, part)
+        else "not reproduced"
+    )
+
+
+def _ablation(ablation: dict[tuple[int, int], CellRuns]) -> list[Verdict]:
+    """The ablation's claims are about learning speed, so they are judged on each setting's
+    learning-curve mean (:func:`_learning_mean`) over the budget every setting covered, once
+    that is at least the paper's 10k, on the paper's 3 x 3 grid only. Where the whole grid
+    is within :data:`_TIE` the scenario cannot rank the settings: "best" and "larger
+    latents" are then untested, while "T = 1 learns poorly" is refuted (it learnt as well)."""
+    labels = (
+        ("ablation: T = 10, z = 5 is the best setting", "best"),
+        ("ablation: a horizon of 1 learns poorly", "poor"),
+        ("ablation: longer horizons need larger latents", "z grows with T"),
+    )
+    loaded = {k: ablation[k] for k in _ABLATION_GRID if k in ablation and ablation[k].curves}
+    if absent := [k for k in _ABLATION_GRID if k not in loaded]:
+        m = "no runs" if not loaded else "not run: " + ", ".join(f"T{t} z{z}" for t, z in absent)
+        return [Verdict(label, paper, m, "untested") for label, paper in labels]
+    covered = min(c.covered_iterations for c in loaded.values())
+    counts = sorted({len(c.curves) for c in loaded.values()})
+    seeds = f"{counts[0]}" if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
+    seeds += " seed" if counts[-1] == 1 else " seeds"
+    at = f" (mean success over the evaluations to {covered:,} iterations) [{seeds}]"
+    area = {k: _learning_mean(c, covered) for k, c in loaded.items()}
+    ranked = max(area.values()) - min(area.values()) > _TIE + _EPS
+    unranked = "" if ranked else "; every setting within 5 points: the scenario does not rank them"
+
+    best_other = max(f for k, f in area.items() if k != (10, 5))
+    best = (
+        ", ".join(f"T{t} z{z} {f:.0%}" for (t, z), f in area.items()) + at + unranked,
+        _graded(area[(10, 5)] - best_other, -_TIE, -0.15) if ranked else "untested",
+    )
+    t1 = max(f for (t, _), f in area.items() if t == 1)
+    longer = max(f for (t, _), f in area.items() if t > 1)
+    poor = (f"best T1 {t1:.0%} vs best T>1 {longer:.0%}" + at, _graded(longer - t1, 0.1, _TIE))
+
+    horizons = sorted({t for t, _ in area})
+    needed = [_needed_latent({z: f for (h, z), f in area.items() if h == t}) for t in horizons]
+    rising = all(a <= b for a, b in zip(needed, needed[1:], strict=False))
+    grows = needed[-1] > needed[0]
+    v = "reproduced" if rising and grows else "partly" if grows else "not reproduced"
+    latents = (
+        "latent each horizon needs (smallest within 5 points of its best): "
+        + ", ".join(f"T{t} z{z}" for t, z in zip(horizons, needed, strict=True))
+        + at
+        + unranked,
+        v if ranked else "untested",
+    )
+    short = covered < _EARLY_BY  # too short for the paper's "learns" budget: figures only
+    return [
+        Verdict(
+            label, paper, m + (f" (< {_EARLY_BY:,})" if short else ""), "untested" if short else v
         )
-        out.append(Verdict(label, "best", table + at, "untested" if short else v))
-
-    label = "ablation: a horizon of 1 learns poorly"
-    t1 = [f for (t, _), f in finals.items() if t == 1]
-    longer = [f for (t, _), f in finals.items() if t > 1]
-    if not t1 or not longer:
-        out.append(Verdict(label, "poor", "T1 or longer horizons not run", "untested"))
-    else:
-        gap = max(longer) - max(t1)
-        v = "reproduced" if _at_least(gap, 0.1) else "partly" if gap > _EPS else "not reproduced"
-        m = f"best T1 {max(t1):.0%} vs best T>1 {max(longer):.0%}" + at
-        out.append(Verdict(label, "poor", m, "untested" if short else v))
-
-    label = "ablation: longer horizons need larger latents"
-    best_z = {}
-    for t in sorted({t for t, _ in finals}):
-        row = {z: f for (tt, z), f in finals.items() if tt == t}
-        if len(row) > 1:
-            best_z[t] = max(sorted(row), key=row.__getitem__)  # ties: the smaller z
-    if len(best_z) < 2:
-        out.append(
-            Verdict(label, "z grows with T", "fewer than two horizons with 2+ latents", "untested")
-        )
-    else:
-        zs = [best_z[t] for t in sorted(best_z)]
-        rising = all(a <= b for a, b in zip(zs, zs[1:], strict=False))
-        m = "best latent per horizon: " + ", ".join(f"T{t} z{z}" for t, z in sorted(best_z.items()))
-        v = "reproduced" if rising and zs[-1] > zs[0] else "partly" if rising else "not reproduced"
-        out.append(Verdict(label, "z grows with T", m + at, "untested" if short else v))
-    return out
+        for (label, paper), (m, v) in zip(labels, (best, poor, latents), strict=True)
+    ]
 
 
 _TRAIN_CLAIMS: Sequence[Claim] = (
@@ -319,5 +355,5 @@ def check_claims(
     by_cell = {(c.spec.scenario, c.spec.method): c for c in train}
     by_setting = {(c.spec.horizon or 0, c.spec.latent or 0): c for c in ablation}
     verdicts = [v for claim in _TRAIN_CLAIMS for v in claim(by_cell, window)]
-    verdicts += _ablation(by_setting, window)
+    verdicts += _ablation(by_setting)
     return pd.DataFrame([v.__dict__ for v in verdicts])
