@@ -323,6 +323,15 @@ def _ablation_cell(t: int, z: int, final: float) -> CellRuns:
     return CellRuns(spec, curves={0: _curve([0.0, 0.1, 0.2, final, final, final], its=its)})
 
 
+def test_learning_mean_averages_the_seed_mean_after_iteration_zero() -> None:
+    spec = CellSpec("ablation", "highway", "taec", "T10_z5", Path("."), (0, 1), 30, 10, 5)
+    seeds = {0: _curve([0.5, 0.2, 0.4, 0.6]), 1: _curve([0.5, 0.4, 0.6, 0.8])}
+    runs = CellRuns(spec, curves=seeds)  # seed means 0.5, 0.3, 0.5, 0.7 at 0, 10, 20, 30
+    assert runs.learning_mean() == pytest.approx(0.5)  # (0.3 + 0.5 + 0.7) / 3, not the 0.5 at 0
+    assert runs.learning_mean(20) == pytest.approx(0.4)
+    assert np.isnan(CellRuns(spec, missing=[0, 1]).learning_mean())
+
+
 def test_ablation_claims() -> None:
     # the paper's 3 x 3 grid; a curve 0.1, 0.2, f, f, f has the learning-curve mean (0.3 + 3f) / 5
     finals = {

@@ -251,14 +251,6 @@ episodes (3 seeds x 10 evaluations x 20 episodes): its binomial standard error i
 0.02, so 5 points is about two standard errors of a difference."""
 
 
-def _learning_mean(runs: CellRuns, budget: int) -> float:
-    """Seed-mean success averaged over the evaluations after iteration 0 up to ``budget``
-    (in [0, 1]): the area under the learning curve per iteration, the paper's measure of
-    how fast a setting learns. Iteration 0, the untrained policy, is left out."""
-    m = runs.mean
-    return float(m.loc[(m["iteration"] > 0) & (m["iteration"] <= budget), "success_rate"].mean())
-
-
 def _needed_latent(row: dict[int, float]) -> int:
     """The smallest latent within :data:`_TIE` of its horizon's best: what the horizon needs."""
     best = max(row.values())
@@ -278,7 +270,7 @@ def _graded(gap: float, full: float, part: float) -> str:
 
 def _ablation(ablation: dict[tuple[int, int], CellRuns]) -> list[Verdict]:
     """The ablation's claims are about learning speed, so they are judged on each setting's
-    learning-curve mean (:func:`_learning_mean`) over the budget every setting covered, once
+    learning-curve mean (:meth:`CellRuns.learning_mean`) over the budget every setting covered, once
     that is at least the paper's 10k, on the paper's 3 x 3 grid only. Where the whole grid
     is within :data:`_TIE` the scenario cannot rank the settings: "best" and "larger
     latents" are then untested, while "T = 1 learns poorly" is refuted (it learnt as well)."""
@@ -296,7 +288,7 @@ def _ablation(ablation: dict[tuple[int, int], CellRuns]) -> list[Verdict]:
     seeds = f"{counts[0]}" if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
     seeds += " seed" if counts[-1] == 1 else " seeds"
     at = f" (mean success over the evaluations to {covered:,} iterations) [{seeds}]"
-    area = {k: _learning_mean(c, covered) for k, c in loaded.items()}
+    area = {k: c.learning_mean(covered) for k, c in loaded.items()}
     ranked = max(area.values()) - min(area.values()) > _TIE + _EPS
     unranked = "" if ranked else "; every setting within 5 points: the scenario does not rank them"
 

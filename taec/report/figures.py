@@ -7,6 +7,7 @@ each evaluation (in hours, or minutes when every run is under two hours).
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -102,15 +103,24 @@ def plot_fig7(
         if row[0].get_legend_handles_labels()[0]:
             row[0].legend(fontsize=7, loc="upper left")
     title = "Fig. 7: success rate and road completion (mean ± std over seeds)"
-    fig.suptitle(f"{title}\n{protocol}" if protocol else title)
+    _suptitle(fig, title, protocol)
     save_figure(fig, final)
+
+
+def _suptitle(fig: plt.Figure, title: str, protocol: str) -> None:
+    """``title`` over ``protocol``, the protocol wrapped to the figure's width (at about
+    0.09 inch per character of the 10-pt title font) so that no line runs off the PNG."""
+    width = max(40, int(fig.get_figwidth() / 0.09))
+    lines = [title, *textwrap.wrap(protocol, width)] if protocol else [title]
+    fig.suptitle("\n".join(lines), fontsize=10)
 
 
 def plot_fig10(
     cells: Sequence[CellRuns], window: int, final: str | Path, protocol: str = ""
 ) -> None:
     """Fig. 10: the ablation. One panel per horizon (a curve per latent size), then a map
-    of final success over horizon x latent.
+    over horizon x latent of the learning-curve mean (:meth:`CellRuns.learning_mean`, what
+    the ablation's claims are judged on), each square also giving the final success.
 
     Args:
         cells: ablation cells (``spec.horizon`` and ``spec.latent`` set).
@@ -123,11 +133,13 @@ def plot_fig10(
         1, len(horizons) + 1, figsize=(4.4 * (len(horizons) + 1), 3.6), constrained_layout=True
     )
     grid = np.full((len(horizons), len(latents)), np.nan)
+    finals = np.full_like(grid, np.nan)
     for runs in cells:
         i, j = horizons.index(runs.spec.horizon or 0), latents.index(runs.spec.latent or 0)
         _band(axes[i], runs, "iteration", "success_rate", f"z = {runs.spec.latent}", f"C{j}")
         if runs.curves:
-            grid[i, j] = np.mean(runs.final_per_seed(window))
+            grid[i, j] = runs.learning_mean()
+            finals[i, j] = np.mean(runs.final_per_seed(window))
     for ax, t in zip(axes, horizons, strict=False):
         ax.set_title(f"T = {t}")
         ax.set_xlabel("iterations [gradient steps]")
@@ -142,10 +154,11 @@ def plot_fig10(
     ax.set_yticks(range(len(horizons)), [str(t) for t in horizons])
     ax.set_xlabel("latent size z [dimensions]")
     ax.set_ylabel("skill horizon T [0.1-s steps]")
-    ax.set_title("final success (seed mean)")
+    ax.set_title("learning-curve mean (final), seed mean")
     for (i, j), v in np.ndenumerate(grid):
-        ax.text(j, i, "n/a" if np.isnan(v) else f"{v:.0%}", ha="center", va="center", color="w")
+        text = "n/a" if np.isnan(v) else f"{v:.0%}\n({finals[i, j]:.0%})"
+        ax.text(j, i, text, ha="center", va="center", color="w", fontsize=8)
     fig.colorbar(im, ax=ax, shrink=0.8)
     title = "Fig. 10: ablation over skill horizon x latent size (highway, TaEc-RL)"
-    fig.suptitle(f"{title}\n{protocol}" if protocol else title)
+    _suptitle(fig, title, protocol)
     save_figure(fig, final)

@@ -69,6 +69,16 @@ class CellRuns:
         """Each loaded seed's :func:`taec.curves.final_window` of ``metric``."""
         return [final_window(c, window, metric) for c in self.curves.values()]
 
+    def learning_mean(self, budget: int | None = None) -> float:
+        """Seed-mean success averaged over the evaluations after iteration 0 up to
+        ``budget`` (default: :attr:`covered_iterations`), in [0, 1]: the area under the
+        learning curve per iteration, i.e. how fast the cell learns. Iteration 0, the
+        untrained policy, is left out. NaN when no seed loaded."""
+        if not self.curves:
+            return float("nan")
+        m, end = self.mean, self.covered_iterations if budget is None else budget
+        return float(m.loc[(m["iteration"] > 0) & (m["iteration"] <= end), "success_rate"].mean())
+
     def first_reaching(self, threshold: float) -> pd.Series | None:
         """The first row of :attr:`mean` whose success rate reaches ``threshold``, or None."""
         hit = self.mean[self.mean["success_rate"] >= threshold - 1e-9]
