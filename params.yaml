@@ -150,7 +150,8 @@ methods:
   # (docs/measured/space_probe/).
   sac: {lr: 0.0003, gamma_step: 0.99, gamma: null, tau: 0.005, batch_size: 64,
         buffer_size: 100000, learning_starts: 0, train_freq: 250, gradient_steps: 100,
-        ent_coef: 0.2, initial_ent_coef: 0.2, target_entropy: auto, encoder_loss: critic}
+        ent_coef: 0.2, initial_ent_coef: 0.2, target_entropy: auto, encoder_loss: critic,
+        lr_final: null, lr_decay_start: 5000, lr_decay_end: 10000}  # null: lr throughout
   ppo: {lr: 0.0003, gamma_step: 0.99, gamma: null, n_steps: 2048, batch_size: 64, n_epochs: 10}
   # Per-method changes to sac / ppo (their keys), one entry per method: DVC tracks
   # methods.overrides.<method> per train cell, so an override reruns that method only:

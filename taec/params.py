@@ -514,6 +514,15 @@ class SacParams(_FloatsAccepted):
     """Start of the auto-tuned entropy coefficient (``ent_coef: auto`` only)."""
     target_entropy: float | Literal["auto"] = "auto"
     """Entropy target of ``ent_coef: auto``; ``auto``: SB3's −(action dimensions)."""
+    lr_final: float | None = Field(None, gt=0)
+    """Learning rate reached at gradient step ``lr_decay_end``, linearly from ``lr`` after
+    step ``lr_decay_start``, and held after; null: ``lr`` throughout (the authors' code).
+    A late decay holds a learnt policy still (issue 15 §1: the evaluation episodes are
+    fixed, yet a seed's success moves by up to 25 points between two evaluations)."""
+    lr_decay_start: int = Field(5000, ge=0)
+    """Gradient step at which the decay to ``lr_final`` begins."""
+    lr_decay_end: int = Field(10_000, ge=1)
+    """Gradient step at which the learning rate reaches ``lr_final``."""
     encoder_loss: Literal["actor", "critic"] = "critic"
     """Which loss trains the BEV encoder that actor and critic share. ``actor``: SB3's
     ``share_features_extractor=True`` (the critic reads its features without gradient).
@@ -526,6 +535,22 @@ class SacParams(_FloatsAccepted):
         if not isinstance(v, str) and v <= 0:
             raise ParamsError(f"got {v}; accepted: a number > 0, or auto")
         return v
+
+    @model_validator(mode="after")
+    def _decay_window(self) -> Self:
+        if self.lr_final is not None and self.lr_decay_end <= self.lr_decay_start:
+            raise ParamsError(
+                f"got {self.lr_decay_end}; accepted: an integer > lr_decay_start"
+                f" ({self.lr_decay_start})",
+                key="lr_decay_end",
+            )
+        return self
+
+    def lr_decay(self) -> tuple[int, int, float] | None:
+        """``(start, end, final)`` of the late decay in gradient steps, or None (constant)."""
+        if self.lr_final is None:
+            return None
+        return (self.lr_decay_start, self.lr_decay_end, self.lr_final)
 
     def decision_gamma(self, steps_per_decision: int) -> float:
         """Discount per decision: ``gamma`` if set, else ``gamma_step ** steps_per_decision``."""

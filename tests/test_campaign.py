@@ -317,3 +317,15 @@ def test_a_finished_runs_ledger_row_does_not_wait_for_another_jobs_build(
     runner.join(20)
     assert written_during_build
     assert len(c._rows(ledger)) == 2
+
+
+def test_a_key_added_since_counts_as_the_same_params_only_at_its_old_behaviour() -> None:
+    c = _campaign()
+    before = {"methods": {"sac": {"lr": 3e-4}}}
+    now = {"methods": {"sac": {"lr": 3e-4, "lr_final": None, "lr_decay_start": 5000}}}
+    assert c._differences(before, now) == []
+    assert c._differences(now, before) == []
+    now["methods"]["sac"]["lr_final"] = 3e-5  # a decay the old runs did not have
+    assert c._differences(before, now) == ["methods.sac.lr_final"]
+    # any other key, present on one side only, is a difference, null or not
+    assert c._differences({"a": 1}, {"a": 1, "b": None}) == ["b"]

@@ -343,3 +343,17 @@ def test_unreadable_params_files_give_one_line(tmp_path: Path) -> None:
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert proc.stderr.strip().count("\n") == 0 and "is a directory" in proc.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_a_late_lr_decay_must_end_after_it_starts(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["methods"]["sac"] |= {"lr_final": 3e-5, "lr_decay_start": 5000, "lr_decay_end": 5000}
+    msg = _error(tmp_path, d)
+    assert "key 'methods.sac.lr_decay_end'" in msg and "> lr_decay_start (5000)" in msg
+    d["methods"]["sac"]["lr_final"] = None  # no decay: the window is not read
+    p = load_params(write_params(tmp_path / "params.yaml", d))
+    assert p.methods.sac.lr_decay() is None
+    d["methods"]["sac"] |= {"lr_final": 3e-5, "lr_decay_start": 5000, "lr_decay_end": 10_000}
+    p = load_params(write_params(tmp_path / "params.yaml", d))
+    assert p.methods.sac.lr_decay() == (5000, 10_000, 3e-5)
+    assert p.methods.sac_for("taec").lr_decay() == (5000, 10_000, 3e-5)  # every SAC method

@@ -387,3 +387,12 @@ def test_wall_time_axes_read_in_minutes_or_hours() -> None:
     assert wall_time_unit(1200.0) == (60.0, "min")
     assert wall_time_unit(3 * 3600.0) == (60.0, "min")
     assert wall_time_unit(20 * 3600.0) == (3600.0, "h")
+
+
+def test_protocol_line_names_a_late_learning_rate_decay() -> None:
+    p = _params()
+    assert "lr 0.0003;" in protocol_line(p)
+    sac = p.methods.sac.model_copy(update={"lr_final": 3e-5})
+    p = p.model_copy(update={"methods": p.methods.model_copy(update={"sac": sac})})
+    line = protocol_line(p)
+    assert "lr 0.0003 then linear to 3e-05 from 5,000 to 10,000 iterations;" in line

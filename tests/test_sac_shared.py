@@ -175,3 +175,43 @@ def test_critic_trained_encoder_survives_save_and_load(tmp_path: Path) -> None:
 def test_encoder_loss_must_be_actor_or_critic() -> None:
     with pytest.raises(ValueError, match="accepted: actor, critic"):
         _model(SharedFeaturesSAC, encoder_loss="both")
+
+
+def _lrs(model: SAC) -> list[float]:
+    """The learning rate of every optimiser's first group."""
+    opts = [model.actor.optimizer, model.critic.optimizer, model.ent_coef_optimizer]
+    return [o.param_groups[0]["lr"] for o in opts if o is not None]
+
+
+def test_late_decay_follows_the_gradient_steps_done_and_survives_save_and_load(
+    tmp_path: Path,
+) -> None:
+    # 1e-3 until step 2, then linear to 1e-4 at step 6, held after
+    m = _model(SharedFeaturesSAC, learning_rate=1e-3, lr_decay=(2, 6, 1e-4))
+    assert [m.learning_rate_at(n) for n in (0, 2, 4, 6, 9)] == pytest.approx(
+        [1e-3, 1e-3, 5.5e-4, 1e-4, 1e-4]
+    )
+    _fill(m)
+    m.set_logger(configure(None, []))
+    m.train(gradient_steps=1, batch_size=16)  # the rate is set before each round
+    assert _lrs(m) == pytest.approx([1e-3] * 3)
+    m._n_updates = 4  # a round that starts after four steps
+    m.train(gradient_steps=1, batch_size=16)
+    assert _lrs(m) == pytest.approx([5.5e-4] * 3)
+    # a resumed piece: SB3's progress restarts with each learn call, the steps done do not
+    m.save(tmp_path / "model.zip")
+    back = SharedFeaturesSAC.load(tmp_path / "model.zip", device="cpu")
+    back.set_logger(configure(None, []))
+    back._current_progress_remaining = 1.0
+    _fill(back)
+    back.train(gradient_steps=1, batch_size=16)  # step 5 of 6
+    assert _lrs(back) == pytest.approx([3.25e-4] * 3)
+
+
+def test_without_decay_the_rate_is_sb3s_constant() -> None:
+    m = _model(SharedFeaturesSAC, learning_rate=1e-3)
+    _fill(m)
+    m.set_logger(configure(None, []))
+    m._n_updates = 50_000
+    m.train(gradient_steps=1, batch_size=16)
+    assert _lrs(m) == pytest.approx([1e-3] * 3)

@@ -80,6 +80,7 @@ def _build_sac(
         target_entropy=sp.target_entropy,
         policy_kwargs={**policy_kwargs, "share_features_extractor": True},
         encoder_loss=sp.encoder_loss,
+        lr_decay=sp.lr_decay(),
         seed=seed,
         device=device,
     )

@@ -30,7 +30,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.preprocessing import is_image_space, preprocess_obs
-from stable_baselines3.common.utils import polyak_update
+from stable_baselines3.common.utils import polyak_update, update_learning_rate
 from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN
 from torch.nn import functional as F
 
@@ -61,13 +61,44 @@ class SharedFeaturesSAC(SAC):
     ``encoder_loss``: ``"actor"`` (SB3's update) or ``"critic"`` (module docstring).
     """
 
-    def __init__(self, *args: Any, encoder_loss: str = "actor", **kwargs: Any) -> None:
+    def __init__(
+        self,
+        *args: Any,
+        encoder_loss: str = "actor",
+        lr_decay: tuple[int, int, float] | None = None,
+        **kwargs: Any,
+    ) -> None:
         if encoder_loss not in ("actor", "critic"):
             raise ValueError(f"encoder_loss: got {encoder_loss!r}; accepted: actor, critic")
         # before SB3's __init__ runs _setup_model; "actor" by default, because a model saved
         # before the option existed has no such attribute and was trained SB3's way
         self.encoder_loss = encoder_loss
+        self.lr_decay = lr_decay
         super().__init__(*args, **kwargs)
+
+    def learning_rate_at(self, updates: int) -> float:
+        """Learning rate of gradient step ``updates`` (0-based): SB3's schedule, or with
+        ``lr_decay = (start, end, final)`` the initial rate until ``start``, then linear
+        to ``final`` at ``end``, held after. Keyed on the gradient steps done, which a
+        checkpoint keeps, rather than on SB3's progress within one ``learn`` call, which
+        restarts with each resumed piece of a run."""
+        decay = getattr(self, "lr_decay", None)  # absent from models saved before it existed
+        lr0 = float(self.lr_schedule(1.0))  # taec builds SAC with a constant rate
+        if decay is None:
+            return lr0
+        start, end, final = decay
+        frac = min(max((updates - start) / (end - start), 0.0), 1.0)
+        return lr0 + frac * (float(final) - lr0)
+
+    def _update_learning_rate(self, optimizers: Any) -> None:
+        """SB3's update, with :meth:`learning_rate_at` of the gradient steps done."""
+        if getattr(self, "lr_decay", None) is None:
+            super()._update_learning_rate(optimizers)
+            return
+        lr = self.learning_rate_at(self._n_updates)
+        self.logger.record("train/learning_rate", lr)
+        for optimizer in optimizers if isinstance(optimizers, list) else [optimizers]:
+            update_learning_rate(optimizer, lr)
 
     def _setup_model(self) -> None:
         super()._setup_model()

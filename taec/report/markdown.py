@@ -26,8 +26,8 @@ def protocol_line(params: Params) -> str:
 
     It names what makes curves of different protocols incomparable: parallel envs,
     SAC gradient steps per decision (and its ``train_freq`` / ``gradient_steps``), batch,
-    the discount per 0.1-s step, α, PPO's rollout, the vehicle's top speed (the skill
-    space's too) and the evaluation schedule.
+    the discount per 0.1-s step, α, the learning rate and its decay, PPO's rollout, the
+    vehicle's top speed (the skill space's too) and the evaluation schedule.
     """
     sac, ppo, tr = params.methods.sac, params.methods.ppo, params.train
     ratio = sac.updates_per_decision(tr.n_envs)
@@ -37,11 +37,15 @@ def protocol_line(params: Params) -> str:
         else (f"γ {sac.gamma_step:g} per step, compounded per decision")
     )
     alpha = "α auto-tuned" if sac.ent_coef == "auto" else f"α fixed at {sac.ent_coef:g}"
+    lr = f"lr {sac.lr:g}"
+    if (decay := sac.lr_decay()) is not None:
+        start, end, final = decay
+        lr += f" then linear to {final:g} from {start:,} to {end:,} iterations"
     return (
         f"Protocol: {tr.n_envs} env{'s' * (tr.n_envs != 1)}; SAC {ratio:g} gradient"
         f" step{'s' * (ratio != 1)} per"
         f" decision (train_freq {sac.train_freq}, gradient_steps {sac.gradient_steps}),"
-        f" batch {sac.batch_size}, {gamma}, {alpha}, lr {sac.lr:g}; PPO n_steps"
+        f" batch {sac.batch_size}, {gamma}, {alpha}, {lr}; PPO n_steps"
         f" {ppo.n_steps} x {ppo.n_epochs} epochs; top speed {params.vehicle.speed_max_mps:g}"
         f" m/s; evaluation every {tr.eval_every:,}"
         f" iterations on {tr.eval_episodes} fixed episodes."

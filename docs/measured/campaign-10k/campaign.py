@@ -46,6 +46,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Iterator
@@ -335,14 +336,31 @@ def _copy_run(src: Path, dest: Path) -> None:
         shutil.copyfile(src / name, dest / name)
 
 
+# Keys params.yaml gained after some campaign's runs, at the values that leave every run
+# as it was before the key existed: a campaign recorded without them still matches today's
+# params, and its runner (on the old commit) can resume.
+NEW_KEYS_AS_BEFORE: dict[str, object] = {
+    "methods.sac.lr_final": None,  # null: the constant lr that every earlier run used
+    "methods.sac.lr_decay_start": 5000,  # not read while lr_final is null
+    "methods.sac.lr_decay_end": 10_000,
+}
+_ABSENT = object()
+
+
 def _differences(a: object, b: object, key: str = "") -> list[str]:
-    """Dotted keys where two nested params dicts differ."""
+    """Dotted keys where two nested params dicts differ. A key of :data:`NEW_KEYS_AS_BEFORE`
+    that one side lacks and the other holds at its listed value is no difference."""
     if isinstance(a, dict) and isinstance(b, dict):
         return [
             d
             for k in sorted(set(a) | set(b), key=str)
-            for d in _differences(a.get(k), b.get(k), f"{key}.{k}" if key else str(k))
+            for d in _differences(
+                a.get(k, _ABSENT), b.get(k, _ABSENT), f"{key}.{k}" if key else str(k)
+            )
         ]
+    if key in NEW_KEYS_AS_BEFORE and _ABSENT in (a, b):
+        held = b if a is _ABSENT else a
+        return [] if held == NEW_KEYS_AS_BEFORE[key] else [key]
     return [] if a == b else [key]
 
 
@@ -517,23 +535,17 @@ def _curve(state: Path) -> list[dict]:
 
 
 def report(results: Path) -> None:
-    """The aggregate stage on the committed curves (missing runs are named, not skipped)."""
-    params = _write_params(campaign_params(results), results / "params.yaml")
-    subprocess.run(
-        [
-            PY,
-            "stages/aggregate.py",
-            "--params",
-            str(params),
-            "--data",
-            str(results),
-            "--out",
-            str(results / "report"),
-        ],
-        cwd=REPO,
-        env=_stage_env(),
-        check=True,
-    )
+    """The aggregate stage on the committed curves (missing runs are named, not skipped).
+
+    Its params are this checkout's params.yaml with the campaign's overrides, in a file of
+    their own: ``results/params.yaml`` records what the runs ran under and is ``run``'s to
+    write, so a checkout with a newer key (at a default that changes nothing) can report on
+    a campaign without making its runner refuse to resume."""
+    with tempfile.TemporaryDirectory() as tmp:
+        params = _write_params(campaign_params(results), Path(tmp) / "params.yaml")
+        argv = ["stages/aggregate.py", "--params", str(params), "--data", str(results)]
+        argv += ["--out", str(results / "report")]
+        subprocess.run([PY, *argv], cwd=REPO, env=_stage_env(), check=True)
 
 
 def main() -> None:
