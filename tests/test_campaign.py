@@ -329,3 +329,45 @@ def test_a_key_added_since_counts_as_the_same_params_only_at_its_old_behaviour()
     assert c._differences(before, now) == ["methods.sac.lr_final"]
     # any other key, present on one side only, is a difference, null or not
     assert c._differences({"a": 1}, {"a": 1, "b": None}) == ["b"]
+
+
+def _run_files(d: Path, success: list[float], wall: list[float]) -> None:
+    d.mkdir(parents=True, exist_ok=True)
+    rows = ["iteration,wall_time_s,success_rate"]
+    rows += [f"{1000 * i},{w},{s}" for i, (s, w) in enumerate(zip(success, wall, strict=True))]
+    (d / "curve.csv").write_text("\n".join(rows) + "\n")
+    (d / "metrics.json").write_text(f'{{"last_success_rate": {success[-1]}}}\n')
+    (d / "timing.json").write_text(f'{{"wall_time_s": {wall[-1]}}}\n')
+
+
+def test_adopt_main_copies_the_train_runs_into_the_main_ablation_cell_after_a_witness(
+    tmp_path: Path,
+) -> None:
+    c = _campaign()
+    results = tmp_path / "results"
+    p = c.campaign_params(results)
+    assert (p["vae"]["main_horizon"], p["vae"]["main_latent_dim"]) == (10, 5)
+    by = {j.name: j for j in c.jobs(p)}
+    for k in (0, 1, 2):
+        _run_files(results / by[f"train/highway/taec/seed{k}"].run_rel, [0.0, 0.5 + k / 10], [0, 9])
+        c._append(results / "jobs.csv", {"job": f"train/highway/taec/seed{k}", "commit": "c1"})
+    assert c.adopt_main_setting(results) == []  # no seed of T10_z5 computed: no proof yet
+    assert not (results / by["ablation/T10_z5/seed1"].run_rel).exists()
+    witness = results / by["ablation/T10_z5/seed0"].run_rel
+    _run_files(witness, [0.0, 0.6], [0, 7])  # differs from the train run's 0.5
+    c._append(results / "jobs.csv", {"job": "ablation/T10_z5/seed0", "commit": "c2"})
+    assert c.adopt_main_setting(results) == []
+    _run_files(witness, [0.0, 0.5], [0, 7])  # the same run, timed on another machine
+    taken = c.adopt_main_setting(results)
+    assert [j.name for j in taken] == ["ablation/T10_z5/seed1", "ablation/T10_z5/seed2"]
+    for k in (1, 2):
+        ablation = results / by[f"ablation/T10_z5/seed{k}"].run_rel
+        train = results / by[f"train/highway/taec/seed{k}"].run_rel
+        assert (ablation / "curve.csv").read_bytes() == (train / "curve.csv").read_bytes()
+    rows = c._rows(results / "adopted.csv")
+    assert [(r["job"], r["source"], r["commit"]) for r in rows] == [
+        ("ablation/T10_z5/seed1", "train/highway/taec/seed1", "c1"),
+        ("ablation/T10_z5/seed2", "train/highway/taec/seed2", "c1"),
+    ]
+    assert c.adopt_main_setting(results) == []  # what it has, it keeps
+    assert not (results / by["ablation/T10_z3/seed1"].run_rel).exists()  # other cells: no

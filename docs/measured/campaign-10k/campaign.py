@@ -19,6 +19,7 @@ same bytes, so runs from different sessions share one skill space.
     python docs/measured/campaign-10k/campaign.py partial --root /work/campaign  # see below
     python docs/measured/campaign-10k/campaign.py report              # aggregate stage
     python docs/measured/campaign-10k/campaign.py adopt --results R --source S  # see below
+    python docs/measured/campaign-10k/campaign.py adopt-main --results R        # see below
 
 ``partial`` copies the evaluations so far of each run in flight (its checkpoint's
 ``state.json``) to ``--results/partial/``, before a session ends: those are the only
@@ -26,7 +27,9 @@ figures of an unfinished run that outlive the machine.
 
 ``adopt`` copies from another campaign's results the finished runs this one would
 compute bit for bit (same run fingerprint: a baseline does not read the latent box),
-and lists them in ``adopted.csv``.
+and lists them in ``adopted.csv``. ``adopt-main --results R`` copies R's highway TaEc-RL
+train runs into R's ablation cell of the main (T, z), which is the same run, once one
+seed of it was computed both ways and matched.
 
 Order: seed 0 of every train cell, then seed 1, then seed 2, then the ablation by seed,
 so that the baselines never wait for the end. Run it in a ``git worktree`` on a fixed
@@ -516,6 +519,64 @@ def adopt(results: Path, source: Path) -> list[Job]:
     return taken
 
 
+def adopt_main_setting(results: Path) -> list[Job]:
+    """Copy this campaign's train runs of TaEc-RL on the ablation's scenario into the
+    ablation cell of the main (T, z) (``vae.main_horizon``, ``vae.main_latent_dim``), seed
+    for seed, where that cell still lacks them. Both stages run the same
+    :func:`~taec.methods.experiment.run_cell` on the same VAE file, spec and params, so the
+    ablation run is the train run. Only once one seed was computed both ways and matched
+    (:func:`_same_run`): that seed is the proof, and without it nothing is copied. Each copy
+    is listed in ``results/adopted.csv`` with the train run's ledger row. Returns the jobs
+    adopted."""
+    p = campaign_params(results)
+    t, z, ab = p["vae"]["main_horizon"], p["vae"]["main_latent_dim"], p["ablation"]
+    if ab["scenario"] not in p["scenarios"]["names"] or "taec" not in p["methods"]["names"]:
+        return []
+    if t not in ab["horizons"] or z not in ab["latent_dims"]:
+        return []
+    if ab["iterations"] != p["train"]["iterations"]:
+        print(f"not T{t}_z{z}: the ablation's budget is not the train runs'")
+        return []
+    cell = [j for j in jobs(p) if j.kind == "ablation" and (j.horizon, j.latent) == (t, z)]
+    train = {
+        j.seed: j
+        for j in jobs(p)
+        if j.kind == "train" and j.method == "taec" and j.scenario == ab["scenario"]
+    }
+    pairs = [(a, train[a.seed]) for a in cell if a.seed in train]
+    ledger = {r["job"]: r for r in _rows(results / "jobs.csv")}
+    witnesses = [
+        a for a, tr in pairs if a.name in ledger and _done(tr, results) and _done(a, results)
+    ]
+    if not witnesses:
+        print(f"not T{t}_z{z}: no seed computed both ways yet, so nothing shows they match")
+        return []
+    for a, tr in pairs:
+        if a in witnesses and not _same_run(results / a.run_rel, results / tr.run_rel):
+            print(f"not T{t}_z{z}: {a.name} differs from {tr.name}")
+            return []
+    taken = []
+    for a, tr in pairs:
+        if _done(a, results) or not _done(tr, results) or tr.name not in ledger:
+            continue
+        _copy_run(results / tr.run_rel, results / a.run_rel)
+        when = {k: v for k, v in ledger[tr.name].items() if k != "job"}
+        _append(results / "adopted.csv", {"job": a.name, "source": tr.name, **when})
+        taken.append(a)
+        print(f"adopted {a.name} from {tr.name} (witness: {witnesses[0].name})")
+    return taken
+
+
+def _same_run(a: Path, b: Path) -> bool:
+    """Whether two finished runs computed the same: equal ``metrics.json`` bytes and equal
+    ``curve.csv`` in every column but ``wall_time_s``, which times the machine."""
+    if (a / "metrics.json").read_bytes() != (b / "metrics.json").read_bytes():
+        return False
+    ca, cb = _rows(a / "curve.csv"), _rows(b / "curve.csv")
+    drop = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in ca]
+    return drop == [{k: v for k, v in r.items() if k != "wall_time_s"} for r in cb]
+
+
 def _rows(path: Path) -> list[dict[str, str]]:
     with path.open(newline="") as fh:
         return list(csv.DictReader(fh))
@@ -551,7 +612,8 @@ def report(results: Path) -> None:
 def main() -> None:
     """Command line (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("command", choices=["plan", "run", "partial", "report", "flags", "adopt"])
+    commands = ["plan", "run", "partial", "report", "flags", "adopt", "adopt-main"]
+    ap.add_argument("command", choices=commands)
     ap.add_argument("--root", type=Path, default=Path("/work/campaign"))
     ap.add_argument("--results", type=Path, default=HERE)
     ap.add_argument("--workers", type=int, default=2)
@@ -571,6 +633,8 @@ def main() -> None:
         if a.source is None:
             ap.error("adopt needs --source: the results of the campaign to adopt runs from")
         adopt(a.results, a.source)
+    elif a.command == "adopt-main":
+        adopt_main_setting(a.results)
     elif a.command == "run":
         run(a.root, a.results, a.workers, a.until, a.limit, not a.no_scenarios, a.only)
     else:
