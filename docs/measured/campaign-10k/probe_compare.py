@@ -1,0 +1,95 @@
+"""A one-factor probe against its campaign, run by run (the probe folder's README).
+
+    python docs/measured/campaign-10k/probe_compare.py --probe docs/measured/lr_probe \
+        --labels constant decay [--baseline docs/measured/campaign-c4] [--scenario intersection]
+
+For each method and seed that both the probe (``PROBE/runs/``) and the baseline campaign
+(``BASELINE/runs/``) have finished, prints success at 2k, 5k and 10k, the learning-curve
+mean (success averaged over the evaluations after 0), the final window (mean of the last
+3 evaluations), the crash and off-road rates of that window, the wobble (mean change of
+success between consecutive evaluations from 5k on: the evaluation episodes are fixed, so
+it is the policy that moves) and α at the end; then the seed means of the two, with the
+95 % Wilson interval of the final window's pooled episodes.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from taec.curves import final_window
+from taec.report.tables import wilson_interval
+
+MEASURED = Path(__file__).resolve().parents[1]
+WINDOW = 3
+AT = (2000, 5000, 10_000)
+WOBBLE_FROM = 5000
+
+
+def summary(curve: pd.DataFrame) -> dict[str, float]:
+    """One run's figures (module docstring), from its ``curve.csv`` rows."""
+    at = curve.set_index("iteration")["success_rate"]
+    out = {f"{i // 1000}k": float(at.get(i, float("nan"))) for i in AT}
+    out["mean"] = float(at[at.index > 0].mean())
+    for metric, name in (
+        ("success_rate", "final"),
+        ("crash_rate", "crash"),
+        ("off_road_rate", "off road"),
+    ):
+        out[name] = final_window(curve, WINDOW, metric)
+    late = at[at.index >= WOBBLE_FROM].to_numpy()
+    out["wobble"] = float(np.abs(np.diff(late)).mean()) if len(late) > 1 else float("nan")
+    out["alpha"] = float(curve["ent_coef"].iloc[-1])
+    return out
+
+
+def table(scenario: str, probe: Path, baseline: Path, labels: tuple[str, str]) -> pd.DataFrame:
+    """One row per (method, seed, label) for every seed both folders finished."""
+    rows = []
+    for curve in sorted((probe / "runs").glob(f"{scenario}/*/seed*/curve.csv")):
+        method, seed = curve.parent.parent.name, curve.parent.name
+        other = baseline / "runs" / scenario / method / seed / "curve.csv"
+        if not other.is_file():
+            continue
+        for label, path in zip(labels, (other, curve), strict=True):
+            rows.append(
+                {"method": method, "seed": seed, "run": label, **summary(pd.read_csv(path))}
+            )
+    return pd.DataFrame(rows)
+
+
+def seed_means(t: pd.DataFrame, episodes: int) -> pd.DataFrame:
+    """Seed means per (method, label), the final window's Wilson interval over its
+    ``seeds x WINDOW x episodes`` pooled episodes, and the seed count."""
+    keys = ["method", "run"]
+    means = t.drop(columns="seed").groupby(keys, sort=False).mean().reset_index()
+    means["seeds"] = t.groupby(keys, sort=False).size().to_numpy()
+    n = means["seeds"] * WINDOW * episodes
+    lo_hi = [wilson_interval(f * k, k) for f, k in zip(means["final"], n, strict=True)]
+    means["final 95%"] = [f"[{lo:.2f}, {hi:.2f}]" for lo, hi in lo_hi]
+    return means
+
+
+def main() -> None:
+    """Command line (module docstring)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--probe", type=Path, required=True)
+    ap.add_argument("--baseline", type=Path, default=MEASURED / "campaign-c4")
+    ap.add_argument("--labels", nargs=2, default=("baseline", "probe"), metavar=("BASE", "PROBE"))
+    ap.add_argument("--scenario", default="intersection")
+    ap.add_argument("--episodes", type=int, default=20, help="evaluation episodes per evaluation")
+    a = ap.parse_args()
+    t = table(a.scenario, a.probe, a.baseline, tuple(a.labels))
+    if t.empty:
+        raise SystemExit(f"no run of {a.scenario} in both {a.probe} and {a.baseline}")
+    fmt = {"float_format": lambda x: f"{x:.2f}", "index": False}
+    print(t.to_string(**fmt))
+    print()
+    print(seed_means(t, a.episodes).to_string(**fmt))
+
+
+if __name__ == "__main__":
+    main()
