@@ -77,7 +77,7 @@ class SharedFeaturesSAC(SAC):
         super().__init__(*args, **kwargs)
 
     def learning_rate_at(self, updates: int) -> float:
-        """Learning rate of gradient step ``updates`` (0-based): SB3's schedule, or with
+        """Learning rate of gradient step ``updates`` (0-based): the initial rate, or with
         ``lr_decay = (start, end, final)`` the initial rate until ``start``, then linear
         to ``final`` at ``end``, held after. Keyed on the gradient steps done, which a
         checkpoint keeps, rather than on SB3's progress within one ``learn`` call, which

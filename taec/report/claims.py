@@ -248,7 +248,7 @@ _ABLATION_GRID = tuple((t, z) for t in (1, 10, 20) for z in (2, 5, 10))
 _TIE = 0.05
 """Learning-curve means closer than this are a tie. A setting's mean pools about 600
 episodes (3 seeds x 10 evaluations x 20 episodes): its binomial standard error is at most
-0.02, so 5 points is about two standard errors of a difference."""
+0.02, and that of a difference of two settings 0.03, so a tie spans about 1.7 of those."""
 
 
 def _needed_latent(row: dict[int, float]) -> int:
