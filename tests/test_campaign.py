@@ -371,3 +371,21 @@ def test_adopt_main_copies_the_train_runs_into_the_main_ablation_cell_after_a_wi
     ]
     assert c.adopt_main_setting(results) == []  # what it has, it keeps
     assert not (results / by["ablation/T10_z3/seed1"].run_rel).exists()  # other cells: no
+
+
+def test_cell_order_finishes_a_cell_before_the_next_and_keeps_first_appearance() -> None:
+    c = _campaign()
+    todo = [j for j in c.jobs(c.campaign_params()) if j.kind == "ablation"]
+    assert [j.name for j in todo[:2]] == ["ablation/T1_z2/seed0", "ablation/T1_z3/seed0"]
+    ordered = c.cell_order(todo)
+    assert sorted(j.name for j in ordered) == sorted(j.name for j in todo)
+    assert [j.name for j in ordered[:4]] == [
+        "ablation/T1_z2/seed0",
+        "ablation/T1_z2/seed1",
+        "ablation/T1_z2/seed2",
+        "ablation/T1_z3/seed0",
+    ]
+    # a cell whose seed 0 is done comes where its first remaining seed stood: after every
+    # cell that still has its seed 0, its two seeds together
+    rest = [j.name for j in c.cell_order([j for j in todo if j.name != "ablation/T1_z3/seed0"])]
+    assert rest[-2:] == ["ablation/T1_z3/seed1", "ablation/T1_z3/seed2"]

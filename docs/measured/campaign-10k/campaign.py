@@ -213,6 +213,17 @@ def flags(results: Path = HERE) -> str:
     return " ".join(f"-S '{k}={text(v)}'" for k, v in protocol(results)[0].items())
 
 
+def cell_order(todo: list[Job]) -> list[Job]:
+    """``todo`` with every seed of a cell before the next cell, cells in the order they
+    first appear. A fresh machine rebuilds each VAE it needs (a T = 1 VAE takes about
+    12 min of a core), so a session that finishes cells builds fewer of them than one that
+    takes seed 0 of every cell. Only for cells that nothing waits on, such as the ablation."""
+    cells: dict[tuple[str, str, str, int, int], list[Job]] = {}
+    for j in todo:
+        cells.setdefault((j.kind, j.scenario, j.method, j.horizon, j.latent), []).append(j)
+    return [j for group in cells.values() for j in group]
+
+
 def plan(results: Path, workers: int) -> None:
     """Print the remaining jobs in order and the estimated wall time."""
     todo = [j for j in jobs(campaign_params(results)) if not _done(j, results)]
@@ -398,15 +409,17 @@ def run(
     limit: int | None,
     scenarios: bool = True,
     only: list[str] | None = None,
+    by_cell: bool = False,
 ) -> None:
     """Run the remaining jobs in order, ``workers`` at once, none past ``until`` (HH:MM);
     with ``scenarios``, measure the reference drivers first, beside the first jobs; with
-    ``only``, just the jobs whose name contains one of them (``roundabout/taec``)."""
+    ``only``, just the jobs whose name contains one of them (``roundabout/taec``); with
+    ``by_cell``, in :func:`cell_order`."""
     p = campaign_params(results)
     todo = [
         j for j in jobs(p) if not _done(j, results) and (not only or any(o in j.name for o in only))
     ]
-    todo = todo[: limit or None]
+    todo = (cell_order(todo) if by_cell else todo)[: limit or None]
     deadline = None
     if until:
         h, m = map(int, until.split(":"))
@@ -622,6 +635,7 @@ def main() -> None:
     ap.add_argument("--no-scenarios", action="store_true", help="skip the reference drivers")
     ap.add_argument("--only", nargs="*", default=None, help="jobs whose name contains one")
     ap.add_argument("--source", type=Path, help="adopt: the other campaign's results")
+    ap.add_argument("--by-cell", action="store_true", help="run: every seed of a cell first")
     a = ap.parse_args()
     if a.command == "plan":
         plan(a.results, a.workers)
@@ -636,7 +650,7 @@ def main() -> None:
     elif a.command == "adopt-main":
         adopt_main_setting(a.results)
     elif a.command == "run":
-        run(a.root, a.results, a.workers, a.until, a.limit, not a.no_scenarios, a.only)
+        run(a.root, a.results, a.workers, a.until, a.limit, not a.no_scenarios, a.only, a.by_cell)
     else:
         report(a.results)
 
