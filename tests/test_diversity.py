@@ -324,3 +324,15 @@ def test_diversity_rows_a_library_of_the_reference_covers_it_and_a_slow_one_does
     assert sets[8.0]["decoder"].shape == (200, 4) and rows[0]["decoder_samples"] == 200
     assert 0.0 <= rows[0]["decoder_covers_reference"] <= 1.0
     assert list(D.diversity_metrics(div, rows)) == ["tolerance", "v0_8mps"]
+
+
+def test_grid_hash_matches_brute_force_where_cells_are_crowded() -> None:
+    # a T = 1 library's end states: thousands of points in a few cells, covering and not
+    rng = np.random.default_rng(5)
+    t = rng.normal(0.0, 1.0, size=(300, 4)) * np.array([1.0, 1.0, 0.1, 1.0])
+    p = rng.normal(0.0, 0.4, size=(5000, 4)) * np.array([1.0, 1.0, 0.1, 1.0])
+    p[::2, 3] += 3.0  # half the points out of every target's speed: long misses before hits
+    for max_pairs in (1, 97, 2_000_000):  # one pair a round, uneven blocks, one round
+        got = D.covered_mask(t, p, 0.5, TOL_H, 0.05, max_pairs=max_pairs)
+        np.testing.assert_array_equal(got, _brute_force(t, p, 0.5, TOL_H, 0.05))
+    assert 0.05 < got.mean() < 0.95
