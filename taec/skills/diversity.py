@@ -367,13 +367,13 @@ def covered_mask(
     heading neighbours wrap). Any covering point lies in one of the 3^4 cells around
     the target's own; each neighbour cell is looked up by binary search in the sorted
     cell keys, only for targets not yet covered, and candidate pairs are checked
-    exactly in chunks of at most ``max_pairs``.
+    exactly in rounds of at most ``max_pairs``, each target stopping at its first hit.
 
     Args:
         targets: ``(N, 4)`` states.
         points: ``(M, 4)`` states.
         tol_xy_m, tol_heading_rad, tol_v_mps: tolerances, each > 0.
-        max_pairs: candidate pairs per chunk (bounds memory).
+        max_pairs: candidate pairs per round (bounds memory).
     """
     targets = np.asarray(targets, dtype=np.float64).reshape(-1, 4)
     points = np.asarray(points, dtype=np.float64).reshape(-1, 4)
@@ -428,24 +428,30 @@ def covered_mask(
         count = np.searchsorted(keys, k, side="right") - first
         has = count > 0
         todo, first, count = todo[has], first[has], count[has]
-        # Chunks of targets whose candidate pairs fit in max_pairs (one target at least).
-        ends = np.cumsum(count)
-        a = 0
-        while a < todo.size:
-            base = ends[a - 1] if a else 0
-            b = max(a + 1, int(np.searchsorted(ends, base + max_pairs, side="right")))
-            cnt = count[a:b]
-            rep = np.repeat(np.arange(a, b), cnt)
-            within = np.arange(rep.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-            p = sorted_pts[first[rep] + within]
+        # Rounds over each target's candidates, a block of them a target at a time, so
+        # that a target stops at its first covering point: a short horizon's end states
+        # crowd into few cells (T = 1: thousands of points a cell), where checking every
+        # pair took 10 min a VAE. A block is as large as max_pairs allows for the targets
+        # still open (one candidate at least).
+        done = np.zeros(todo.size, dtype=np.int64)  # candidates checked per target
+        while todo.size:
+            block = max(1, max_pairs // todo.size)
+            take = np.minimum(count - done, block)
+            rep = np.repeat(np.arange(todo.size), take)
+            within = np.arange(rep.size) - np.repeat(np.cumsum(take) - take, take)
+            p = sorted_pts[first[rep] + done[rep] + within]
             t = targets[todo[rep]]
             ok = (
                 ((p[:, 0] - t[:, 0]) ** 2 + (p[:, 1] - t[:, 1]) ** 2 <= tol_xy_m**2)
                 & (np.abs(_wrap(p[:, 2] - t[:, 2])) <= tol_heading_rad)
                 & (np.abs(p[:, 3] - t[:, 3]) <= tol_v_mps)
             )
-            covered[todo[np.unique(rep[ok])]] = True
-            a = b
+            hit = np.zeros(todo.size, dtype=bool)
+            hit[rep[ok]] = True
+            covered[todo[hit]] = True
+            done += take
+            open_ = ~hit & (done < count)
+            todo, first, count, done = todo[open_], first[open_], count[open_], done[open_]
     return covered
 
 

@@ -19,6 +19,7 @@ same bytes, so runs from different sessions share one skill space.
     python docs/measured/campaign-10k/campaign.py partial --root /work/campaign  # see below
     python docs/measured/campaign-10k/campaign.py report              # aggregate stage
     python docs/measured/campaign-10k/campaign.py adopt --results R --source S  # see below
+    python docs/measured/campaign-10k/campaign.py adopt-main --results R        # see below
 
 ``partial`` copies the evaluations so far of each run in flight (its checkpoint's
 ``state.json``) to ``--results/partial/``, before a session ends: those are the only
@@ -26,7 +27,9 @@ figures of an unfinished run that outlive the machine.
 
 ``adopt`` copies from another campaign's results the finished runs this one would
 compute bit for bit (same run fingerprint: a baseline does not read the latent box),
-and lists them in ``adopted.csv``.
+and lists them in ``adopted.csv``. ``adopt-main --results R`` copies R's highway TaEc-RL
+train runs into R's ablation cell of the main (T, z), which is the same run, once one
+seed of it was computed both ways and matched.
 
 Order: seed 0 of every train cell, then seed 1, then seed 2, then the ablation by seed,
 so that the baselines never wait for the end. Run it in a ``git worktree`` on a fixed
@@ -46,6 +49,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Iterator
@@ -209,6 +213,17 @@ def flags(results: Path = HERE) -> str:
     return " ".join(f"-S '{k}={text(v)}'" for k, v in protocol(results)[0].items())
 
 
+def cell_order(todo: list[Job]) -> list[Job]:
+    """``todo`` with every seed of a cell before the next cell, cells in the order they
+    first appear. A fresh machine rebuilds each VAE it needs (a T = 1 VAE takes about
+    12 min of a core), so a session that finishes cells builds fewer of them than one that
+    takes seed 0 of every cell. Only for cells that nothing waits on, such as the ablation."""
+    cells: dict[tuple[str, str, str, int, int], list[Job]] = {}
+    for j in todo:
+        cells.setdefault((j.kind, j.scenario, j.method, j.horizon, j.latent), []).append(j)
+    return [j for group in cells.values() for j in group]
+
+
 def plan(results: Path, workers: int) -> None:
     """Print the remaining jobs in order and the estimated wall time."""
     todo = [j for j in jobs(campaign_params(results)) if not _done(j, results)]
@@ -335,14 +350,31 @@ def _copy_run(src: Path, dest: Path) -> None:
         shutil.copyfile(src / name, dest / name)
 
 
+# Keys params.yaml gained after some campaign's runs, at the values that leave every run
+# as it was before the key existed: a campaign recorded without them still matches today's
+# params, and its runner (on the old commit) can resume.
+NEW_KEYS_AS_BEFORE: dict[str, object] = {
+    "methods.sac.lr_final": None,  # null: the constant lr that every earlier run used
+    "methods.sac.lr_decay_start": 5000,  # not read while lr_final is null
+    "methods.sac.lr_decay_end": 10_000,
+}
+_ABSENT = object()
+
+
 def _differences(a: object, b: object, key: str = "") -> list[str]:
-    """Dotted keys where two nested params dicts differ."""
+    """Dotted keys where two nested params dicts differ. A key of :data:`NEW_KEYS_AS_BEFORE`
+    that one side lacks and the other holds at its listed value is no difference."""
     if isinstance(a, dict) and isinstance(b, dict):
         return [
             d
             for k in sorted(set(a) | set(b), key=str)
-            for d in _differences(a.get(k), b.get(k), f"{key}.{k}" if key else str(k))
+            for d in _differences(
+                a.get(k, _ABSENT), b.get(k, _ABSENT), f"{key}.{k}" if key else str(k)
+            )
         ]
+    if key in NEW_KEYS_AS_BEFORE and _ABSENT in (a, b):
+        held = b if a is _ABSENT else a
+        return [] if held == NEW_KEYS_AS_BEFORE[key] else [key]
     return [] if a == b else [key]
 
 
@@ -377,15 +409,17 @@ def run(
     limit: int | None,
     scenarios: bool = True,
     only: list[str] | None = None,
+    by_cell: bool = False,
 ) -> None:
     """Run the remaining jobs in order, ``workers`` at once, none past ``until`` (HH:MM);
     with ``scenarios``, measure the reference drivers first, beside the first jobs; with
-    ``only``, just the jobs whose name contains one of them (``roundabout/taec``)."""
+    ``only``, just the jobs whose name contains one of them (``roundabout/taec``); with
+    ``by_cell``, in :func:`cell_order`."""
     p = campaign_params(results)
     todo = [
         j for j in jobs(p) if not _done(j, results) and (not only or any(o in j.name for o in only))
     ]
-    todo = todo[: limit or None]
+    todo = (cell_order(todo) if by_cell else todo)[: limit or None]
     deadline = None
     if until:
         h, m = map(int, until.split(":"))
@@ -498,6 +532,64 @@ def adopt(results: Path, source: Path) -> list[Job]:
     return taken
 
 
+def adopt_main_setting(results: Path) -> list[Job]:
+    """Copy this campaign's train runs of TaEc-RL on the ablation's scenario into the
+    ablation cell of the main (T, z) (``vae.main_horizon``, ``vae.main_latent_dim``), seed
+    for seed, where that cell still lacks them. Both stages run the same
+    :func:`~taec.methods.experiment.run_cell` on the same VAE file, spec and params, so the
+    ablation run is the train run. Only once one seed was computed both ways and matched
+    (:func:`_same_run`): that seed is the proof, and without it nothing is copied. Each copy
+    is listed in ``results/adopted.csv`` with the train run's ledger row. Returns the jobs
+    adopted."""
+    p = campaign_params(results)
+    t, z, ab = p["vae"]["main_horizon"], p["vae"]["main_latent_dim"], p["ablation"]
+    if ab["scenario"] not in p["scenarios"]["names"] or "taec" not in p["methods"]["names"]:
+        return []
+    if t not in ab["horizons"] or z not in ab["latent_dims"]:
+        return []
+    if ab["iterations"] != p["train"]["iterations"]:
+        print(f"not T{t}_z{z}: the ablation's budget is not the train runs'")
+        return []
+    cell = [j for j in jobs(p) if j.kind == "ablation" and (j.horizon, j.latent) == (t, z)]
+    train = {
+        j.seed: j
+        for j in jobs(p)
+        if j.kind == "train" and j.method == "taec" and j.scenario == ab["scenario"]
+    }
+    pairs = [(a, train[a.seed]) for a in cell if a.seed in train]
+    ledger = {r["job"]: r for r in _rows(results / "jobs.csv")}
+    witnesses = [
+        a for a, tr in pairs if a.name in ledger and _done(tr, results) and _done(a, results)
+    ]
+    if not witnesses:
+        print(f"not T{t}_z{z}: no seed computed both ways yet, so nothing shows they match")
+        return []
+    for a, tr in pairs:
+        if a in witnesses and not _same_run(results / a.run_rel, results / tr.run_rel):
+            print(f"not T{t}_z{z}: {a.name} differs from {tr.name}")
+            return []
+    taken = []
+    for a, tr in pairs:
+        if _done(a, results) or not _done(tr, results) or tr.name not in ledger:
+            continue
+        _copy_run(results / tr.run_rel, results / a.run_rel)
+        when = {k: v for k, v in ledger[tr.name].items() if k != "job"}
+        _append(results / "adopted.csv", {"job": a.name, "source": tr.name, **when})
+        taken.append(a)
+        print(f"adopted {a.name} from {tr.name} (witness: {witnesses[0].name})")
+    return taken
+
+
+def _same_run(a: Path, b: Path) -> bool:
+    """Whether two finished runs computed the same: equal ``metrics.json`` bytes and equal
+    ``curve.csv`` in every column but ``wall_time_s``, which times the machine."""
+    if (a / "metrics.json").read_bytes() != (b / "metrics.json").read_bytes():
+        return False
+    ca, cb = _rows(a / "curve.csv"), _rows(b / "curve.csv")
+    drop = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in ca]
+    return drop == [{k: v for k, v in r.items() if k != "wall_time_s"} for r in cb]
+
+
 def _rows(path: Path) -> list[dict[str, str]]:
     with path.open(newline="") as fh:
         return list(csv.DictReader(fh))
@@ -517,29 +609,24 @@ def _curve(state: Path) -> list[dict]:
 
 
 def report(results: Path) -> None:
-    """The aggregate stage on the committed curves (missing runs are named, not skipped)."""
-    params = _write_params(campaign_params(results), results / "params.yaml")
-    subprocess.run(
-        [
-            PY,
-            "stages/aggregate.py",
-            "--params",
-            str(params),
-            "--data",
-            str(results),
-            "--out",
-            str(results / "report"),
-        ],
-        cwd=REPO,
-        env=_stage_env(),
-        check=True,
-    )
+    """The aggregate stage on the committed curves (missing runs are named, not skipped).
+
+    Its params are this checkout's params.yaml with the campaign's overrides, in a file of
+    their own: ``results/params.yaml`` records what the runs ran under and is ``run``'s to
+    write, so a checkout with a newer key (at a default that changes nothing) can report on
+    a campaign without making its runner refuse to resume."""
+    with tempfile.TemporaryDirectory() as tmp:
+        params = _write_params(campaign_params(results), Path(tmp) / "params.yaml")
+        argv = ["stages/aggregate.py", "--params", str(params), "--data", str(results)]
+        argv += ["--out", str(results / "report")]
+        subprocess.run([PY, *argv], cwd=REPO, env=_stage_env(), check=True)
 
 
 def main() -> None:
     """Command line (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("command", choices=["plan", "run", "partial", "report", "flags", "adopt"])
+    commands = ["plan", "run", "partial", "report", "flags", "adopt", "adopt-main"]
+    ap.add_argument("command", choices=commands)
     ap.add_argument("--root", type=Path, default=Path("/work/campaign"))
     ap.add_argument("--results", type=Path, default=HERE)
     ap.add_argument("--workers", type=int, default=2)
@@ -548,6 +635,7 @@ def main() -> None:
     ap.add_argument("--no-scenarios", action="store_true", help="skip the reference drivers")
     ap.add_argument("--only", nargs="*", default=None, help="jobs whose name contains one")
     ap.add_argument("--source", type=Path, help="adopt: the other campaign's results")
+    ap.add_argument("--by-cell", action="store_true", help="run: every seed of a cell first")
     a = ap.parse_args()
     if a.command == "plan":
         plan(a.results, a.workers)
@@ -559,8 +647,10 @@ def main() -> None:
         if a.source is None:
             ap.error("adopt needs --source: the results of the campaign to adopt runs from")
         adopt(a.results, a.source)
+    elif a.command == "adopt-main":
+        adopt_main_setting(a.results)
     elif a.command == "run":
-        run(a.root, a.results, a.workers, a.until, a.limit, not a.no_scenarios, a.only)
+        run(a.root, a.results, a.workers, a.until, a.limit, not a.no_scenarios, a.only, a.by_cell)
     else:
         report(a.results)
 
