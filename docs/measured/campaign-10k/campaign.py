@@ -215,9 +215,10 @@ def flags(results: Path = HERE) -> str:
 
 def cell_order(todo: list[Job]) -> list[Job]:
     """``todo`` with every seed of a cell before the next cell, cells in the order they
-    first appear. A fresh machine rebuilds each VAE it needs (a T = 1 VAE takes about
-    12 min of a core), so a session that finishes cells builds fewer of them than one that
-    takes seed 0 of every cell. Only for cells that nothing waits on, such as the ablation."""
+    first appear. A fresh machine rebuilds each VAE it needs (minutes of a core each,
+    while the other worker waits for it), so a session that finishes cells builds fewer of
+    them than one that takes seed 0 of every cell. Only for cells that nothing waits on,
+    such as the ablation."""
     cells: dict[tuple[str, str, str, int, int], list[Job]] = {}
     for j in todo:
         cells.setdefault((j.kind, j.scenario, j.method, j.horizon, j.latent), []).append(j)
@@ -550,10 +551,11 @@ def adopt_main_setting(results: Path) -> list[Job]:
     if ab["iterations"] != p["train"]["iterations"]:
         print(f"not T{t}_z{z}: the ablation's budget is not the train runs'")
         return []
-    cell = [j for j in jobs(p) if j.kind == "ablation" and (j.horizon, j.latent) == (t, z)]
+    every = jobs(p)
+    cell = [j for j in every if j.kind == "ablation" and (j.horizon, j.latent) == (t, z)]
     train = {
         j.seed: j
-        for j in jobs(p)
+        for j in every
         if j.kind == "train" and j.method == "taec" and j.scenario == ab["scenario"]
     }
     pairs = [(a, train[a.seed]) for a in cell if a.seed in train]
@@ -585,9 +587,13 @@ def _same_run(a: Path, b: Path) -> bool:
     ``curve.csv`` in every column but ``wall_time_s``, which times the machine."""
     if (a / "metrics.json").read_bytes() != (b / "metrics.json").read_bytes():
         return False
-    ca, cb = _rows(a / "curve.csv"), _rows(b / "curve.csv")
-    drop = [{k: v for k, v in r.items() if k != "wall_time_s"} for r in ca]
-    return drop == [{k: v for k, v in r.items() if k != "wall_time_s"} for r in cb]
+
+    def untimed(run: Path) -> list[dict[str, str]]:
+        return [
+            {k: v for k, v in r.items() if k != "wall_time_s"} for r in _rows(run / "curve.csv")
+        ]
+
+    return untimed(a) == untimed(b)
 
 
 def _rows(path: Path) -> list[dict[str, str]]:
