@@ -90,6 +90,17 @@ def test_the_train_freq_8_campaign_protocol() -> None:
     assert p.train.iterations == 10_000 and p.vehicle.speed_max_mps == 10.0
 
 
+def test_stage_threads_wait_passively_unless_the_caller_says_otherwise(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # a 2-thread VAE build beside busy runs spun at OpenMP barriers (4 s an epoch -> minutes)
+    c = _campaign()
+    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
+    assert c._stage_env()["OMP_WAIT_POLICY"] == "PASSIVE"
+    monkeypatch.setenv("OMP_WAIT_POLICY", "ACTIVE")
+    assert c._stage_env()["OMP_WAIT_POLICY"] == "ACTIVE"
+
+
 def test_stages_import_the_campaigns_own_checkout(tmp_path: Path) -> None:
     # `python stages/x.py` does not put the checkout on sys.path: a worktree borrowing
     # another checkout's venv imported that checkout's taec until PYTHONPATH said which

@@ -247,8 +247,15 @@ def _stage_env() -> dict[str, str]:
     """The stages' environment: this checkout's ``taec`` first on the path. ``python
     stages/x.py`` puts ``stages/``, not the checkout, on ``sys.path``, so in a worktree
     that borrows another checkout's venv the editable install would import that
-    checkout's ``taec`` instead (it did, until 2026-12-18: see README.md here)."""
-    return {**os.environ, "PYTHONPATH": str(REPO)}
+    checkout's ``taec`` instead (it did, until 2026-12-18: see README.md here).
+
+    OpenMP threads wait passively (``OMP_WAIT_POLICY=PASSIVE``) unless the caller chose
+    otherwise: the VAE stage trains on ``vae.cpu_threads`` (2) threads while the other
+    worker's run keeps a core busy, and by default a waiting thread spins for its
+    descheduled partner. On 2026-12-23 a T10_z3 build so spun beside two runs, 4 s an
+    epoch becoming 1-6 min; passive waiting gives the same model bytes (checked on
+    T1_z2), since the thread count, not the wait, fixes the arithmetic."""
+    return {"OMP_WAIT_POLICY": "PASSIVE", **os.environ, "PYTHONPATH": str(REPO)}
 
 
 def _stage(args: list[str], log: Path) -> None:

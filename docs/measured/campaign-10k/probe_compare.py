@@ -8,7 +8,8 @@ For each method and seed that both the probe (``PROBE/runs/``) and the baseline 
 mean (success averaged over the evaluations after 0), the final window (mean of the last
 3 evaluations), the crash and off-road rates of that window, the wobble (mean change of
 success between consecutive evaluations from 5k on: the evaluation episodes are fixed, so
-it is the policy that moves) and α at the end; then the seed means of the two, with the
+it is the policy that moves), α at the end, and the simulator steps (thousands) and wall
+minutes the run took; then the seed means of the two, with the
 95 % Wilson interval of the final window's pooled episodes.
 """
 
@@ -43,6 +44,8 @@ def summary(curve: pd.DataFrame) -> dict[str, float]:
     late = at[at.index >= WOBBLE_FROM].to_numpy()
     out["wobble"] = float(np.abs(np.diff(late)).mean()) if len(late) > 1 else float("nan")
     out["alpha"] = float(curve["ent_coef"].iloc[-1])
+    out["env k"] = float(curve["env_steps"].iloc[-1]) / 1000  # simulator steps, thousands
+    out["wall min"] = float(curve["wall_time_s"].iloc[-1]) / 60
     return out
 
 
