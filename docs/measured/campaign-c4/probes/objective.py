@@ -1,0 +1,118 @@
+"""Does the learners' own objective pay for success? The careful driver against trained
+policies, on the same fixed evaluation episodes, under the discounted return each
+learner maximises (issue 15 §1: "Q-values against real returns", per-term returns).
+
+    python docs/measured/campaign-c4/probes/objective.py --params P RUN_DIR [RUN_DIR ...] \
+        [--scenario intersection] [--from-iteration 8000] [--gamma-step 0.99 0.995 0.997 0.999 1]
+
+Each RUN_DIR is a finished run's directory (``<data>/runs/<scenario>/<method>/seed<k>``,
+with ``recordings/index.parquet``). Its evaluation episodes at or after
+``--from-iteration`` are read from their MCAP ``/reward`` topic, one message a simulator
+step. ``P`` is the params file the runs were trained with; the careful driver
+(:class:`taec.envs.scripted.CarefulDriver`, the scenario's reachable ceiling) drives the
+same ``train.eval_episodes`` evaluation seeds on it.
+
+For every policy and every ``gamma_step`` it prints the success rate, the mean return
+and the mean discounted return ``sum_k gamma^k R_k``, where ``R_k`` sums the rewards of
+decision ``k`` (``T`` steps: 10 for TaEc-RL and SAC-constant, 1 for SAC and Flat
+TaEc-RL) and ``gamma = gamma_step ** T``: the semi-MDP return a learner's critic
+estimates. The careful driver is scored with each learner's ``T``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from mcap.reader import make_reader
+
+from taec.envs.scenarios import make_scenario
+from taec.envs.scripted import careful_driver
+from taec.methods.evaluate import eval_seeds
+from taec.params import load_params
+from taec.recording.index import INDEX_NAME, read_index
+
+DECISION_STEPS = {"taec": 10, "sac_constant": 10, "sac": 1, "flat_taec": 1, "ppo": 1}
+
+
+def recorded_rewards(mcap: Path) -> np.ndarray:
+    """The per-step rewards of one recorded episode, ``(steps,)`` (the reset's row dropped)."""
+    with mcap.open("rb") as fh:
+        msgs = [json.loads(m.data) for _, _, m in make_reader(fh).iter_messages(topics=["/reward"])]
+    return np.asarray([m["total"] for m in msgs if m["step"] > 0], dtype=np.float64)
+
+
+def discounted(rewards: np.ndarray, steps_per_decision: int, gamma_step: float) -> float:
+    """``sum_k (gamma_step ** T) ** k R_k`` with ``R_k`` the sum of decision ``k``'s ``T`` rewards."""
+    n = -(-len(rewards) // steps_per_decision)
+    per_decision = np.add.reduceat(rewards, np.arange(0, n * steps_per_decision, steps_per_decision))
+    return float(np.sum((gamma_step**steps_per_decision) ** np.arange(n) * per_decision))
+
+
+def careful_episodes(params_path: Path, scenario: str) -> list[tuple[bool, np.ndarray]]:
+    """The careful driver on the evaluation seeds: (success, per-step rewards) each."""
+    p = load_params(params_path)
+    env, driver = make_scenario(scenario, p), careful_driver(scenario)
+    out = []
+    for seed in eval_seeds(p.train.eval_episodes):
+        env.reset(seed=seed)
+        rewards = []
+        while True:
+            _, r, term, trunc, info = env.step(driver(env))
+            rewards.append(float(r))
+            if term or trunc:
+                break
+        out.append((info["termination"] == "success", np.asarray(rewards)))
+    return out
+
+
+def run_episodes(run: Path, from_iteration: int) -> list[tuple[bool, np.ndarray]]:
+    """A run's recorded evaluation episodes from ``from_iteration`` on: (success, rewards)."""
+    rec = run / "recordings"
+    index = read_index(rec / INDEX_NAME)
+    ev = index[(index["kind"] == "eval") & (index["iteration"] >= from_iteration)]
+    return [(bool(r.success), recorded_rewards(rec / r.mcap)) for r in ev.itertuples()]
+
+
+def score(
+    label: str, episodes: list[tuple[bool, np.ndarray]], t: int, gammas: list[float]
+) -> dict[str, object]:
+    """One table row: success, mean return and the mean discounted return at each γ_step."""
+    row: dict[str, object] = {
+        "policy": label,
+        "T": t,
+        "episodes": len(episodes),
+        "success": np.mean([s for s, _ in episodes]),
+        "return": np.mean([r.sum() for _, r in episodes]),
+    }
+    for g in gammas:
+        row[f"G@{g:g}"] = np.mean([discounted(r, t, g) for _, r in episodes])
+    return row
+
+
+def main() -> None:
+    """Command line (module docstring)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", type=Path, nargs="+")
+    ap.add_argument("--params", type=Path, required=True)
+    ap.add_argument("--scenario", default="intersection")
+    ap.add_argument("--from-iteration", type=int, default=8000)
+    ap.add_argument("--gamma-step", type=float, nargs="+", default=[0.99, 0.995, 0.997, 0.999, 1.0])
+    a = ap.parse_args()
+    careful = careful_episodes(a.params, a.scenario)
+    rows = []
+    for run in a.runs:
+        method = run.parent.name
+        t = DECISION_STEPS[method]
+        label = f"{run.parents[4].name}:{method}/{run.name}"  # <root>/seedK/runs/scen/method/seedK
+        rows.append(score(f"careful (as {method})", careful, t, a.gamma_step))
+        rows.append(score(label, run_episodes(run, a.from_iteration), t, a.gamma_step))
+    table = pd.DataFrame(rows).drop_duplicates(subset=["policy"])
+    print(table.to_string(index=False, float_format=lambda x: f"{x:.2f}"))
+
+
+if __name__ == "__main__":
+    main()
