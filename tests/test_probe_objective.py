@@ -1,0 +1,29 @@
+"""The objective probe's semi-MDP discounting (docs/measured/campaign-c4/probes/objective.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _objective():  # type: ignore[no-untyped-def]
+    path = REPO / "docs/measured/campaign-c4/probes/objective.py"
+    spec = importlib.util.spec_from_file_location("probe_objective", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_decision_sums_its_steps_and_is_discounted_by_gamma_step_to_the_t() -> None:
+    o = _objective()
+    rewards = np.ones(5)  # decisions of 2 steps: R = 2, 2, 1; gamma per decision 0.25
+    assert o.discounted(rewards, 2, 0.5) == pytest.approx(2 + 0.25 * 2 + 0.0625 * 1)
+    assert o.discounted(rewards, 1, 1.0) == pytest.approx(5.0)
+    # one decision covering the whole episode is not discounted at all
+    assert o.discounted(np.array([1.0, -4.0]), 10, 0.9) == pytest.approx(-3.0)
