@@ -17,6 +17,9 @@ and the mean discounted return ``sum_k gamma^k R_k``, where ``R_k`` sums the rew
 decision ``k`` (``T`` steps: 10 for TaEc-RL and SAC-constant, 1 for SAC and Flat
 TaEc-RL) and ``gamma = gamma_step ** T``: the semi-MDP return a learner's critic
 estimates. The careful driver is scored with each learner's ``T``.
+
+Then, per evaluation seed, the careful driver's steps and outcome beside the runs' pooled
+success on that seed and their failures by termination.
 """
 
 from __future__ import annotations
@@ -52,8 +55,8 @@ def discounted(rewards: np.ndarray, steps_per_decision: int, gamma_step: float) 
     return float(np.sum((gamma_step**steps_per_decision) ** np.arange(n) * per_decision))
 
 
-def careful_episodes(params_path: Path, scenario: str) -> list[tuple[bool, np.ndarray]]:
-    """The careful driver on the evaluation seeds: (success, per-step rewards) each."""
+def careful_episodes(params_path: Path, scenario: str) -> list[tuple[int, str, np.ndarray]]:
+    """The careful driver on the evaluation seeds: (seed, termination, per-step rewards)."""
     p = load_params(params_path)
     env, driver = make_scenario(scenario, p), careful_driver(scenario)
     out = []
@@ -65,31 +68,55 @@ def careful_episodes(params_path: Path, scenario: str) -> list[tuple[bool, np.nd
             rewards.append(float(r))
             if term or trunc:
                 break
-        out.append((info["termination"] == "success", np.asarray(rewards)))
+        out.append((seed, str(info["termination"]), np.asarray(rewards)))
     return out
 
 
-def run_episodes(run: Path, from_iteration: int) -> list[tuple[bool, np.ndarray]]:
-    """A run's recorded evaluation episodes from ``from_iteration`` on: (success, rewards)."""
+def run_episodes(run: Path, from_iteration: int) -> list[tuple[int, str, np.ndarray]]:
+    """A run's recorded evaluation episodes from ``from_iteration`` on: (seed, termination,
+    per-step rewards) each."""
     rec = run / "recordings"
     index = read_index(rec / INDEX_NAME)
     ev = index[(index["kind"] == "eval") & (index["iteration"] >= from_iteration)]
-    return [(bool(r.success), recorded_rewards(rec / r.mcap)) for r in ev.itertuples()]
+    return [
+        (int(r.episode_seed), str(r.termination), recorded_rewards(rec / r.mcap))
+        for r in ev.itertuples()
+    ]
+
+
+def per_seed(
+    careful: list[tuple[int, str, np.ndarray]], runs: list[list[tuple[int, str, np.ndarray]]]
+) -> pd.DataFrame:
+    """One row per evaluation seed: the careful driver's steps and termination, the runs'
+    pooled success on it and their terminations counted; the hardest seeds first."""
+    pooled = pd.DataFrame([(s, end) for run in runs for s, end, _ in run], columns=["seed", "end"])
+    counts = pooled.groupby("seed")["end"].agg(lambda e: dict(e.value_counts()))
+    rows = [
+        {
+            "seed": s,
+            "careful steps": len(r),
+            "careful": end,
+            "runs' success": (pooled[pooled.seed == s].end == "success").mean(),
+            "runs' ends": counts.get(s, {}),
+        }
+        for s, end, r in careful
+    ]
+    return pd.DataFrame(rows).sort_values(["runs' success", "seed"])
 
 
 def score(
-    label: str, episodes: list[tuple[bool, np.ndarray]], t: int, gammas: list[float]
+    label: str, episodes: list[tuple[int, str, np.ndarray]], t: int, gammas: list[float]
 ) -> dict[str, object]:
     """One table row: success, mean return and the mean discounted return at each γ_step."""
     row: dict[str, object] = {
         "policy": label,
         "T": t,
         "episodes": len(episodes),
-        "success": np.mean([s for s, _ in episodes]),
-        "return": np.mean([r.sum() for _, r in episodes]),
+        "success": np.mean([end == "success" for _, end, _ in episodes]),
+        "return": np.mean([r.sum() for _, _, r in episodes]),
     }
     for g in gammas:
-        row[f"G@{g:g}"] = np.mean([discounted(r, t, g) for _, r in episodes])
+        row[f"G@{g:g}"] = np.mean([discounted(r, t, g) for _, _, r in episodes])
     return row
 
 
@@ -103,15 +130,18 @@ def main() -> None:
     ap.add_argument("--gamma-step", type=float, nargs="+", default=[0.99, 0.995, 0.997, 0.999, 1.0])
     a = ap.parse_args()
     careful = careful_episodes(a.params, a.scenario)
-    rows = []
+    rows, learned = [], []
     for run in a.runs:
         method = run.parent.name
         t = DECISION_STEPS[method]
         label = f"{run.parents[4].name}:{method}/{run.name}"  # <root>/seedK/runs/scen/method/seedK
+        learned.append(run_episodes(run, a.from_iteration))
         rows.append(score(f"careful (as {method})", careful, t, a.gamma_step))
-        rows.append(score(label, run_episodes(run, a.from_iteration), t, a.gamma_step))
-    table = pd.DataFrame(rows).drop_duplicates(subset=["policy"])
-    print(table.to_string(index=False, float_format=lambda x: f"{x:.2f}"))
+        rows.append(score(label, learned[-1], t, a.gamma_step))
+    fmt = {"index": False, "float_format": lambda x: f"{x:.2f}"}
+    print(pd.DataFrame(rows).drop_duplicates(subset=["policy"]).to_string(**fmt))
+    print()
+    print(per_seed(careful, learned).to_string(**fmt))
 
 
 if __name__ == "__main__":
