@@ -9,8 +9,8 @@ mean (success averaged over the evaluations after 0), the final window (mean of 
 3 evaluations), the crash and off-road rates of that window, the wobble (mean change of
 success between consecutive evaluations from 5k on: the evaluation episodes are fixed, so
 it is the policy that moves), α at the end, and the simulator steps (thousands) and wall
-minutes the run took; then the seed means of the two, with the
-95 % Wilson interval of the final window's pooled episodes.
+minutes the run took; then the seed means of the two, with the 95 % Wilson interval of
+the final window's pooled episodes.
 """
 
 from __future__ import annotations

@@ -49,9 +49,12 @@ def recorded_rewards(mcap: Path) -> np.ndarray:
 
 
 def discounted(rewards: np.ndarray, steps_per_decision: int, gamma_step: float) -> float:
-    """``sum_k (gamma_step ** T) ** k R_k`` with ``R_k`` the sum of decision ``k``'s ``T`` rewards."""
+    """``sum_k (gamma_step ** T) ** k R_k``, ``R_k`` the sum of decision ``k``'s ``T`` rewards
+    (``T = steps_per_decision``; the last decision may be shorter)."""
     n = -(-len(rewards) // steps_per_decision)
-    per_decision = np.add.reduceat(rewards, np.arange(0, n * steps_per_decision, steps_per_decision))
+    per_decision = np.add.reduceat(
+        rewards, np.arange(0, n * steps_per_decision, steps_per_decision)
+    )
     return float(np.sum((gamma_step**steps_per_decision) ** np.arange(n) * per_decision))
 
 
