@@ -118,12 +118,15 @@ stages:
       - taec/io.py
       - taec/layout.py
       - taec/figures.py
+      - taec/methods/__init__.py
+      - taec/methods/evaluate.py   # the evaluation seeds the careful driver also drives
     params:
       - vehicle
       - scenarios
       - reward
       - bev
       - recording
+      - train.eval_episodes
     outs:
       - data/scenarios/${item.name}/bev_channels.png:
           persist: true

@@ -20,6 +20,7 @@ from taec.envs.scenarios import ScenarioEnv, make_scenario
 from taec.envs.tasks import task
 from taec.io import staged_dir, write_json
 from taec.layout import DataLayout, stage_parser
+from taec.methods.evaluate import eval_seeds
 from taec.params import Params, load_params_or_exit, params_hash
 from taec.recording.session import RunRecordings
 
@@ -59,6 +60,7 @@ def main(argv: list[str] | None = None) -> int:
             params.scenarios.preview_episodes,
             tmp / "bev_channels.png",
             reference_episodes=params.scenarios.reference_episodes,
+            eval_seeds=eval_seeds(params.train.eval_episodes),
         )
         write_json(summary, tmp / "summary.json")
         if params.recording.enabled:
@@ -68,7 +70,9 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"scenario {args.name}: careful driver success {ref['careful']['success_rate']:.0%}, "
         f"follower {ref['follower']['success_rate']:.0%} "
-        f"({params.scenarios.reference_episodes} seeds), "
+        f"({params.scenarios.reference_episodes} seeds; careful "
+        f"{ref['careful_on_eval_seeds']['success_rate']:.0%} on the "
+        f"{params.train.eval_episodes} evaluation seeds), "
         f"{summary['env_steps_per_s']:.0f} env steps/s -> {out}"
     )
     return 0

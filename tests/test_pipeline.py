@@ -97,6 +97,9 @@ def test_scenario_stage_outputs(repo: Path) -> None:
         assert 0.0 <= s["scripted_driver"]["road_completion"] <= 1.0
         careful = s["reference_drivers"]["careful"]
         assert careful["episodes"] == 2 and 0.0 <= careful["success_rate"] <= 1.0
+        on_eval = s["reference_drivers"]["careful_on_eval_seeds"]  # the learners' episodes
+        assert on_eval["episodes"] == TINY["train"]["eval_episodes"]
+        assert set(on_eval["failed_seeds"]) <= {"1000000"}
         previews = pd.read_parquet(out / "recordings/index.parquet")
         assert list(previews["episode_id"]) == ["preview-seed0"]
         assert cli.main(["verify", str(out)]) == 0

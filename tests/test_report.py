@@ -363,7 +363,9 @@ def test_report_shows_the_careful_driver_as_the_ceiling(synthetic: Path, tmp_pat
     summary = build_report(_params(), synthetic, out)
     assert summary["ceiling"] == {"highway": {"careful_success": 0.98, "follower_success": 0.61}}
     ceiling = pd.read_csv(out / "tables/ceiling.csv")
-    assert ceiling.to_dict("records") == [
+    # a summary from before the careful driver drove the evaluation seeds: blank there
+    assert ceiling["careful_success_eval_seeds"].isna().all()
+    assert ceiling.drop(columns="careful_success_eval_seeds").to_dict("records") == [
         {
             "scenario": "highway",
             "careful_success": 0.98,
@@ -371,8 +373,14 @@ def test_report_shows_the_careful_driver_as_the_ceiling(synthetic: Path, tmp_pat
             "follower_success": 0.61,
             "follower_completion": 0.8,
             "episodes": 100,
+            "eval_episodes": 0,
         }
     ]
+    ref["careful_on_eval_seeds"] = {"success_rate": 0.95, "road_completion": 1.0, "episodes": 20}
+    path.write_text(json.dumps({"reference_drivers": ref}))
+    build_report(_params(), synthetic, out)
+    row = pd.read_csv(out / "tables/ceiling.csv").iloc[0]
+    assert (row["careful_success_eval_seeds"], row["eval_episodes"]) == (0.95, 20)
     report = (out / "REPORT.md").read_text()
     assert "## The reachable ceiling" in report and "| highway    |              0.98 |" in report
     scenarios = _params().scenarios.names

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -78,16 +78,20 @@ def scripted_episode(
 
 
 def driver_outcomes(
-    env: ScenarioEnv, driver: Callable[[ScenarioEnv], np.ndarray], episodes: int, label: str
+    env: ScenarioEnv,
+    driver: Callable[[ScenarioEnv], np.ndarray],
+    seeds: Sequence[int],
+    label: str,
 ) -> dict[str, Any]:
-    """Drive seeds 0..episodes-1 with ``driver(env) -> action``.
+    """Drive one episode per seed of ``seeds`` with ``driver(env) -> action``.
 
-    Returns success rate, mean completion, mean return, termination counts, the seeds
-    that did not succeed (with their termination) and env steps per second.
+    Returns the episode count, success rate, mean completion, mean return, termination
+    counts, the seeds that did not succeed (with their termination) and env steps per
+    second.
     """
     results, failed = [], {}
     n_steps, t0 = 0, time.perf_counter()
-    for seed in tqdm(range(episodes), desc=f"{label} {env.name}", unit="episode"):
+    for seed in tqdm(seeds, desc=f"{label} {env.name}", unit="episode"):
         info, ret, steps = drive_episode(env, env, seed, driver)
         n_steps += steps
         results.append((info["termination"], info["road_completion"], ret))
@@ -95,7 +99,7 @@ def driver_outcomes(
             failed[str(seed)] = info["termination"]
     elapsed = time.perf_counter() - t0
     return {
-        "episodes": episodes,
+        "episodes": len(results),
         "success_rate": float(np.mean([r[0] == "success" for r in results])),
         "road_completion": float(np.mean([r[1] for r in results])),
         "mean_return": float(np.mean([r[2] for r in results])),
@@ -111,6 +115,7 @@ def scripted_driver_stats(
     png: str | Path,
     preview_step: int = 30,
     reference_episodes: int | None = None,
+    eval_seeds: Sequence[int] = (),
 ) -> dict[str, Any]:
     """Run the pure-pursuit route follower for ``episodes`` seeds (0..n-1).
 
@@ -119,7 +124,8 @@ def scripted_driver_stats(
     completion, mean return, termination counts and env steps per second. With
     ``reference_episodes``, also both reference drivers' outcomes over that many seeds
     (``reference_drivers``: the careful driver, the reachable ceiling, and the simple
-    follower).
+    follower); with ``eval_seeds`` too, the careful driver's outcomes on those, the
+    learners' evaluation episodes (``reference_drivers.careful_on_eval_seeds``).
     """
     speed = task(env.name).follower_cruise_mps
     results = []
@@ -142,12 +148,15 @@ def scripted_driver_stats(
     cfg = inner_config(env.name, env.params)
     reference: dict[str, Any] = {}
     if reference_episodes:
-        reference["careful"] = driver_outcomes(
-            env, careful_driver(env.name), reference_episodes, "careful"
-        )
+        seeds = range(reference_episodes)
+        reference["careful"] = driver_outcomes(env, careful_driver(env.name), seeds, "careful")
         reference["follower"] = driver_outcomes(
-            env, lambda e: pure_pursuit_action(e, speed), reference_episodes, "follower"
+            env, lambda e: pure_pursuit_action(e, speed), seeds, "follower"
         )
+        if eval_seeds:
+            reference["careful_on_eval_seeds"] = driver_outcomes(
+                env, careful_driver(env.name), eval_seeds, "careful (evaluation seeds)"
+            )
     return {
         "reference_drivers": reference,
         "stock_traffic": env.params.scenarios.stock_traffic,

@@ -20,12 +20,16 @@ CEILING_COLUMNS = [
     "follower_success",
     "follower_completion",
     "episodes",
+    "careful_success_eval_seeds",
+    "eval_episodes",
 ]
 
 
 def load_ceiling(data: Path, scenarios: Sequence[str]) -> tuple[pd.DataFrame, list[str]]:
     """One row per scenario with the careful driver's and the follower's success rate
-    and mean road completion (fractions) over ``episodes`` seeds.
+    and mean road completion (fractions) over ``episodes`` seeds (0, 1, ...), and the
+    careful driver's success on the learners' ``eval_episodes`` evaluation seeds (NaN
+    where a summary predates that measurement).
 
     Returns the table (columns ``CEILING_COLUMNS``) and one line per scenario whose
     summary is absent or has no reference drivers.
@@ -38,6 +42,7 @@ def load_ceiling(data: Path, scenarios: Sequence[str]) -> tuple[pd.DataFrame, li
             missing.append(f"ceiling {name}: no reference drivers in {path}")
             continue
         careful, follower = ref["careful"], ref["follower"]
+        on_eval = ref.get("careful_on_eval_seeds", {})
         rows.append(
             {
                 "scenario": name,
@@ -46,6 +51,8 @@ def load_ceiling(data: Path, scenarios: Sequence[str]) -> tuple[pd.DataFrame, li
                 "follower_success": follower["success_rate"],
                 "follower_completion": follower["road_completion"],
                 "episodes": careful["episodes"],
+                "careful_success_eval_seeds": on_eval.get("success_rate", float("nan")),
+                "eval_episodes": on_eval.get("episodes", 0),
             }
         )
     return pd.DataFrame(rows, columns=CEILING_COLUMNS), missing
