@@ -139,10 +139,12 @@ def main() -> None:
         t = DECISION_STEPS[method]
         label = f"{run.parents[4].name}:{method}/{run.name}"  # <root>/seedK/runs/scen/method/seedK
         learned.append(run_episodes(run, a.from_iteration))
-        rows.append(score(f"careful (as {method})", careful, t, a.gamma_step))
+        as_method = f"careful (as {method})"
+        if as_method not in {r["policy"] for r in rows}:  # once per method: the same episodes
+            rows.append(score(as_method, careful, t, a.gamma_step))
         rows.append(score(label, learned[-1], t, a.gamma_step))
     fmt = {"index": False, "float_format": lambda x: f"{x:.2f}"}
-    print(pd.DataFrame(rows).drop_duplicates(subset=["policy"]).to_string(**fmt))
+    print(pd.DataFrame(rows).to_string(**fmt))
     print()
     print(per_seed(careful, learned).to_string(**fmt))
 
