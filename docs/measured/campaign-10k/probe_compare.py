@@ -1,10 +1,12 @@
 """A one-factor probe against its campaign, run by run (the probe folder's README).
 
     python docs/measured/campaign-10k/probe_compare.py --probe docs/measured/lr_probe \
-        --labels constant decay [--baseline docs/measured/campaign-c4] [--scenario intersection]
+        --labels constant decay [--baseline docs/measured/campaign-c4] [--scenario intersection] \
+        [--at 2000 5000 10000]
 
 For each method and seed that both the probe (``PROBE/runs/``) and the baseline campaign
-(``BASELINE/runs/``) have finished, prints success at 2k, 5k and 10k, the learning-curve
+(``BASELINE/runs/``) have finished, prints success at the ``--at`` iterations (2k, 5k and
+10k by default; blank where a run stopped before), the learning-curve
 mean (success averaged over the evaluations after 0), the final window (mean of the last
 3 evaluations), the crash and off-road rates of that window, the wobble (mean change of
 success between consecutive evaluations from 5k on: the evaluation episodes are fixed, so
@@ -30,10 +32,11 @@ AT = (2000, 5000, 10_000)
 WOBBLE_FROM = 5000
 
 
-def summary(curve: pd.DataFrame) -> dict[str, float]:
-    """One run's figures (module docstring), from its ``curve.csv`` rows."""
+def summary(curve: pd.DataFrame, at_iterations: tuple[int, ...] = AT) -> dict[str, float]:
+    """One run's figures (module docstring), from its ``curve.csv`` rows; success at each
+    of ``at_iterations`` under keys such as ``"10k"`` (NaN where the curve has no row)."""
     at = curve.set_index("iteration")["success_rate"]
-    out = {f"{i // 1000}k": float(at.get(i, float("nan"))) for i in AT}
+    out = {f"{i / 1000:g}k": float(at.get(i, float("nan"))) for i in at_iterations}
     out["mean"] = float(at[at.index > 0].mean())
     for metric, name in (
         ("success_rate", "final"),
@@ -49,7 +52,13 @@ def summary(curve: pd.DataFrame) -> dict[str, float]:
     return out
 
 
-def table(scenario: str, probe: Path, baseline: Path, labels: tuple[str, str]) -> pd.DataFrame:
+def table(
+    scenario: str,
+    probe: Path,
+    baseline: Path,
+    labels: tuple[str, str],
+    at_iterations: tuple[int, ...] = AT,
+) -> pd.DataFrame:
     """One row per (method, seed, label) for every seed both folders finished."""
     rows = []
     for curve in sorted((probe / "runs").glob(f"{scenario}/*/seed*/curve.csv")):
@@ -59,7 +68,12 @@ def table(scenario: str, probe: Path, baseline: Path, labels: tuple[str, str]) -
             continue
         for label, path in zip(labels, (other, curve), strict=True):
             rows.append(
-                {"method": method, "seed": seed, "run": label, **summary(pd.read_csv(path))}
+                {
+                    "method": method,
+                    "seed": seed,
+                    "run": label,
+                    **summary(pd.read_csv(path), at_iterations),
+                }
             )
     return pd.DataFrame(rows)
 
@@ -84,8 +98,9 @@ def main() -> None:
     ap.add_argument("--labels", nargs=2, default=("baseline", "probe"), metavar=("BASE", "PROBE"))
     ap.add_argument("--scenario", default="intersection")
     ap.add_argument("--episodes", type=int, default=20, help="evaluation episodes per evaluation")
+    ap.add_argument("--at", type=int, nargs="+", default=list(AT), help="iterations to show")
     a = ap.parse_args()
-    t = table(a.scenario, a.probe, a.baseline, tuple(a.labels))
+    t = table(a.scenario, a.probe, a.baseline, tuple(a.labels), tuple(a.at))
     if t.empty:
         raise SystemExit(f"no run of {a.scenario} in both {a.probe} and {a.baseline}")
     fmt = {"float_format": lambda x: f"{x:.2f}", "index": False}
