@@ -1,0 +1,213 @@
+"""The careful driver held to what the learners see: how much of its ceiling is privilege?
+
+    python docs/measured/campaign-c4/probes/sighted.py --scenario intersection \
+        [--campaign docs/measured/campaign-c4 | --params P] [--seeds 100]
+
+The params are the campaign's (``campaign.py``'s overrides and its ``protocol.yaml`` on
+this tree's params.yaml), or the file ``P``.
+
+The careful driver (:class:`taec.envs.scripted.CarefulDriver`) is the ceiling the report
+compares the learners against. It is privileged twice over: it reacts to every car on the
+road, and it knows each car's planned route, so it knows which cars will cross its path.
+A learner sees the bird's-eye view: the cars whose centres are inside a ``size_px x
+m_per_px`` square (51.2 m) centred on the ego and turned with it, at t, t-1 and t-2, and
+nothing of their plans. This probe drives the careful driver four ways on the same
+episodes:
+
+- ``careful``: as the scenario stage does;
+- ``no plans``: every car whose next junction is still ahead may take any of its
+  branches; the driver gives way as if it would take each of them;
+- ``in view``: the cars outside the BEV's square do not exist for it;
+- ``in view, no plans``: both, the information a learner has (less the 0.3 s history
+  it could read speeds from, which the driver reads exactly).
+
+It prints each one's success rate, 95 % Wilson interval and terminations, on the
+learners' evaluation seeds and on seeds ``0..N-1``. The traffic itself is unchanged:
+the hidden cars and plans are hidden from the driver's decision only, and every other
+car decides on the whole road as before.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import math
+import sys
+import tempfile
+from collections import Counter
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import yaml
+from tqdm import tqdm
+
+from taec.envs.scenarios import ScenarioEnv, make_scenario
+from taec.envs.scripted import CarefulDriver, careful_driver
+from taec.envs.traffic import TrafficRules
+from taec.methods.evaluate import eval_seeds
+from taec.params import Params, load_params
+from taec.report.tables import wilson_interval
+
+Driver = Callable[[ScenarioEnv], np.ndarray]
+MEASURED = Path(__file__).resolve().parents[2]
+
+
+def campaign_params(results: Path) -> Params:
+    """The validated params of the campaign whose results are in ``results``."""
+    path = MEASURED / "campaign-10k" / "campaign.py"
+    spec = importlib.util.spec_from_file_location("campaign", path)
+    assert spec is not None and spec.loader is not None
+    campaign = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = campaign  # its dataclasses look their module up
+    spec.loader.exec_module(campaign)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "params.yaml"
+        path.write_text(yaml.safe_dump(campaign.campaign_params(results), sort_keys=False))
+        return load_params(path)
+
+
+def in_view(env: ScenarioEnv, vehicle: Any) -> bool:
+    """True when ``vehicle``'s centre lies inside the ego's BEV square (ego-centred,
+    turned with the ego: ``size_px * m_per_px`` metres on a side)."""
+    ego, spec = env.ego, env.bev_spec
+    dx, dy = vehicle.position[0] - ego.position[0], vehicle.position[1] - ego.position[1]
+    c, s = math.cos(ego.heading), math.sin(ego.heading)
+    fwd, lat = c * dx + s * dy, -s * dx + c * dy
+    ahead = spec.ego_ahead_fraction * spec.view_m
+    return -(spec.view_m - ahead) <= fwd <= ahead and abs(lat) <= spec.view_m / 2
+
+
+@contextmanager
+def only_in_view(env: ScenarioEnv) -> Iterator[None]:
+    """Within the block the road holds only the ego and the cars :func:`in_view`; the
+    rules' ``held`` flags of the hidden cars are put back after it (they decide the
+    other cars' merges)."""
+    road, rules = env.inner.road, env.rules
+    vehicles = road.vehicles
+    held = dict(rules.held) if rules is not None else {}
+    road.vehicles = [v for v in vehicles if v is env.ego or in_view(env, v)]
+    try:
+        yield
+    finally:
+        road.vehicles = vehicles
+        if rules is not None:
+            rules.held = {**held, env.ego: rules.held.get(env.ego, False)}
+
+
+def add_every_branch(rules: TrafficRules, ego: Any) -> None:
+    """Register every car of the rules' snapshot on each branch it could take at its
+    next junction, not only on its planned route (in place, on ``snap.on_lane``)."""
+    snap = rules._snap  # noqa: SLF001 - a probe of the rules' own snapshot
+    assert snap is not None
+    graph = rules.road.network.graph
+    for k, v in enumerate(snap.vehicles):
+        idx = getattr(v, "lane_index", None)
+        if v is ego or not idx or not hasattr(v, "route"):
+            continue
+        seen = {(lane, off) for lane, off in snap.paths.get(k, [])}
+        for nxt in graph.get(idx[1], {}):
+            saved = v.route
+            v.route = [idx, (idx[1], nxt, None)]
+            try:
+                path = rules._path(v)  # noqa: SLF001
+            finally:
+                v.route = saved
+            for lane, off in path:
+                if (lane, off) not in seen:
+                    seen.add((lane, off))
+                    snap.on_lane.setdefault(lane, []).append((k, off))
+
+
+class BlindCareful(CarefulDriver):
+    """The careful driver without the other cars' plans and/or beyond the BEV's square
+    (module docstring). ``driver(env)`` returns the ``(2,)`` float32 normalised action."""
+
+    def __init__(self, base: CarefulDriver, view: bool, plans: bool) -> None:
+        super().__init__(base.cruise_mps, base.gap_s, base.idm)
+        self.view, self.plans = view, plans
+
+    def __call__(self, env: ScenarioEnv) -> np.ndarray:
+        rules = self._rules(env)
+        if not self.plans:  # this call's snapshot also registers every branch
+            begin = rules.begin_act
+
+            def begin_without_plans() -> None:
+                begin()
+                add_every_branch(rules, env.ego)
+
+            rules.begin_act = begin_without_plans  # type: ignore[method-assign]
+        try:
+            if self.view:
+                with only_in_view(env):
+                    return super().__call__(env)
+            return super().__call__(env)
+        finally:
+            if not self.plans:
+                del rules.begin_act  # the instance attribute: the class's method again
+
+
+def episode_outcomes(
+    env: ScenarioEnv, driver: Driver, seeds: Sequence[int], label: str
+) -> list[str]:
+    """The termination of one episode per seed (``"success"``, ``"crash"``, ...)."""
+    out = []
+    for seed in tqdm(seeds, desc=label, unit="episode", leave=False):
+        env.reset(seed=seed)
+        while True:
+            _, _, term, trunc, info = env.step(driver(env))
+            if term or trunc:
+                break
+        out.append(str(info["termination"]))
+    return out
+
+
+def row(label: str, seeds_label: str, ends: list[str]) -> dict[str, object]:
+    """One table row: success rate, its 95 % Wilson interval and the terminations."""
+    n, k = len(ends), sum(e == "success" for e in ends)
+    lo, hi = wilson_interval(k, n)
+    counts = Counter(e for e in ends if e != "success")
+    return {
+        "driver": label,
+        "seeds": seeds_label,
+        "episodes": n,
+        "success": k / n,
+        "95%": f"[{lo:.2f}, {hi:.2f}]",
+        "failures": ", ".join(f"{c} {e}" for e, c in sorted(counts.items())) or "-",
+    }
+
+
+def main() -> None:
+    """Command line (module docstring)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    source = ap.add_mutually_exclusive_group()
+    source.add_argument("--campaign", type=Path, default=MEASURED / "campaign-c4")
+    source.add_argument("--params", type=Path)
+    ap.add_argument("--scenario", default="intersection")
+    ap.add_argument("--seeds", type=int, default=100, help="also drive seeds 0..N-1")
+    a = ap.parse_args()
+    p = load_params(a.params) if a.params else campaign_params(a.campaign)
+    env, base = make_scenario(a.scenario, p), careful_driver(a.scenario)
+    drivers: dict[str, Driver] = {
+        "careful": base,
+        "no plans": BlindCareful(base, view=False, plans=False),
+        "in view": BlindCareful(base, view=True, plans=True),
+        "in view, no plans": BlindCareful(base, view=True, plans=False),
+    }
+    seed_sets = {
+        f"eval ({p.train.eval_episodes})": list(eval_seeds(p.train.eval_episodes)),
+        f"0-{a.seeds - 1}": list(range(a.seeds)),
+    }
+    rows = []
+    for label, driver in drivers.items():
+        for seeds_label, seeds in seed_sets.items():
+            rows.append(row(label, seeds_label, episode_outcomes(env, driver, seeds, label)))
+    print(f"{a.scenario}, {a.params or a.campaign}, BEV {env.bev_spec.view_m:.1f} m across")
+    print(pd.DataFrame(rows).to_string(index=False, float_format=lambda x: f"{x:.2f}"))
+
+
+if __name__ == "__main__":
+    main()
