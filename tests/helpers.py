@@ -9,12 +9,14 @@ not from ``conftest``.
 from __future__ import annotations
 
 import copy
+import importlib.util
 import json
 import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import yaml
@@ -22,6 +24,19 @@ import yaml
 from taec.params import Params
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+def load_script(relative: str, name: str) -> ModuleType:
+    """Import the script at ``REPO / relative`` (a benchmark or a docs/measured probe,
+    outside any package) as module ``name``, registered in ``sys.modules`` so that its
+    dataclasses can look their module up."""
+    spec = importlib.util.spec_from_file_location(name, REPO / relative)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
 
 _TINY_GIVEN: dict[str, Any] = {
     "seed": 0,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import re
 import sys
 from pathlib import Path
@@ -11,17 +10,11 @@ import pytest
 import yaml
 
 from taec.params import Params
-from tests.helpers import REPO
+from tests.helpers import REPO, load_script
 
 
 def _campaign():  # type: ignore[no-untyped-def]
-    path = REPO / "docs/measured/campaign-10k/campaign.py"
-    spec = importlib.util.spec_from_file_location("campaign", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["campaign"] = module  # dataclasses look their module up while defining
-    spec.loader.exec_module(module)
-    return module
+    return load_script("docs/measured/campaign-10k/campaign.py", "campaign")
 
 
 def test_campaign_params_are_valid_and_say_the_protocol() -> None:

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,8 +13,8 @@ from taec.params import VehicleParams
 from taec.skills import diversity as D
 from taec.skills.library import Skills
 from taec.vae.model import SkillVAE, VaeConfig
+from tests.helpers import load_script
 
-REPO = Path(__file__).resolve().parents[1]
 VEH = VehicleParams()
 TOL_H = math.radians(5.0)
 
@@ -279,12 +277,7 @@ def test_max_lateral_accel_of_reference_controls_respects_the_limit(ref8) -> Non
 
 
 def test_benchmark_exits_with_one_line_when_inputs_are_missing(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
-    spec = importlib.util.spec_from_file_location(
-        "bench_diversity", REPO / "benchmarks/diversity.py"
-    )
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script("benchmarks/diversity.py", "bench_diversity")
     assert mod.main(["--data", str(tmp_path), "--out", str(tmp_path / "out")]) == 1
     err = capsys.readouterr().err.strip()
     assert err.startswith("error:") and "skills.parquet" in err and "\n" not in err

@@ -2,23 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+from tests.helpers import load_script
 
 
 def _probe_compare():  # type: ignore[no-untyped-def]
-    path = REPO / "docs/measured/campaign-10k/probe_compare.py"
-    spec = importlib.util.spec_from_file_location("probe_compare", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("docs/measured/campaign-10k/probe_compare.py", "probe_compare")
 
 
 def _curve(iterations: list[int], success: list[float]) -> pd.DataFrame:

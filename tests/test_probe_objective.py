@@ -2,22 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+from tests.helpers import load_script
 
 
 def _objective():  # type: ignore[no-untyped-def]
-    path = REPO / "docs/measured/campaign-c4/probes/objective.py"
-    spec = importlib.util.spec_from_file_location("probe_objective", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("docs/measured/campaign-c4/probes/objective.py", "probe_objective")
 
 
 def test_a_decision_sums_its_steps_and_is_discounted_by_gamma_step_to_the_t() -> None:

@@ -7,23 +7,17 @@ intersection changes IDMVehicle class attributes process-wide.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 from typing import Any
 
 import numpy as np
 
-from tests.helpers import REPO, json_from_module
+from tests.helpers import REPO, json_from_module, load_script
 
 
 def _sighted():  # type: ignore[no-untyped-def]
-    path = REPO / "docs/measured/campaign-c4/probes/sighted.py"
-    spec = importlib.util.spec_from_file_location("probe_sighted", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("docs/measured/campaign-c4/probes/sighted.py", "probe_sighted")
 
 
 def _checks() -> dict[str, Any]:
