@@ -19,3 +19,11 @@ def test_a_decision_sums_its_steps_and_is_discounted_by_gamma_step_to_the_t() ->
     assert o.discounted(rewards, 1, 1.0) == pytest.approx(5.0)
     # one decision covering the whole episode is not discounted at all
     assert o.discounted(np.array([1.0, -4.0]), 10, 0.9) == pytest.approx(-3.0)
+
+
+def test_a_term_left_out_is_taken_off_each_step_and_missing_terms_count_zero() -> None:
+    o = _objective()
+    terms = {"driving": 0.3, "low_speed": -0.04, "termination": 0.0}
+    assert o.step_reward(0.26, terms) == pytest.approx(0.26)
+    assert o.step_reward(0.26, terms, ["low_speed"]) == pytest.approx(0.30)
+    assert o.step_reward(-4.0, {"termination": -4.0}, ["low_speed"]) == pytest.approx(-4.0)

@@ -3,7 +3,8 @@ policies, on the same fixed evaluation episodes, under the discounted return eac
 learner maximises (issue 15 §1: "Q-values against real returns", per-term returns).
 
     python docs/measured/campaign-c4/probes/objective.py --params P RUN_DIR [RUN_DIR ...] \
-        [--scenario intersection] [--from-iteration 8000] [--gamma-step 0.99 0.995 0.997 0.999 1]
+        [--scenario intersection] [--from-iteration 8000] [--gamma-step 0.99 0.995 0.997 0.999 1] \
+        [--without low_speed ...]
 
 Each RUN_DIR is a finished run's directory (``<data>/runs/<scenario>/<method>/seed<k>``,
 with ``recordings/index.parquet``). Its evaluation episodes at or after
@@ -20,12 +21,17 @@ estimates. The careful driver is scored with each learner's ``T``.
 
 Then, per evaluation seed, the careful driver's steps and outcome beside the runs' pooled
 success on that seed and their failures by termination.
+
+``--without TERM ...`` scores every episode, the careful driver's too, as if the named
+reward terms (``/reward``'s ``terms``: ``low_speed``, ``jerk``, ...) were zero: how much
+of a gap one term makes. The episodes themselves are the same.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -41,11 +47,20 @@ from taec.recording.index import INDEX_NAME, read_index
 DECISION_STEPS = {"taec": 10, "sac_constant": 10, "sac": 1, "flat_taec": 1, "ppo": 1}
 
 
-def recorded_rewards(mcap: Path) -> np.ndarray:
-    """The per-step rewards of one recorded episode, ``(steps,)`` (the reset's row dropped)."""
+def step_reward(total: float, terms: dict[str, float], without: Sequence[str] = ()) -> float:
+    """One step's reward with the terms named in ``without`` left out."""
+    return float(total) - sum(float(terms.get(t, 0.0)) for t in without)
+
+
+def recorded_rewards(mcap: Path, without: Sequence[str] = ()) -> np.ndarray:
+    """The per-step rewards of one recorded episode, ``(steps,)`` (the reset's row dropped),
+    less the terms in ``without``."""
     with mcap.open("rb") as fh:
         msgs = [json.loads(m.data) for _, _, m in make_reader(fh).iter_messages(topics=["/reward"])]
-    return np.asarray([m["total"] for m in msgs if m["step"] > 0], dtype=np.float64)
+    return np.asarray(
+        [step_reward(m["total"], m["terms"], without) for m in msgs if m["step"] > 0],
+        dtype=np.float64,
+    )
 
 
 def discounted(rewards: np.ndarray, steps_per_decision: int, gamma_step: float) -> float:
@@ -58,8 +73,11 @@ def discounted(rewards: np.ndarray, steps_per_decision: int, gamma_step: float) 
     return float(np.sum((gamma_step**steps_per_decision) ** np.arange(n) * per_decision))
 
 
-def careful_episodes(params_path: Path, scenario: str) -> list[tuple[int, str, np.ndarray]]:
-    """The careful driver on the evaluation seeds: (seed, termination, per-step rewards)."""
+def careful_episodes(
+    params_path: Path, scenario: str, without: Sequence[str] = ()
+) -> list[tuple[int, str, np.ndarray]]:
+    """The careful driver on the evaluation seeds: (seed, termination, per-step rewards
+    less the terms in ``without``)."""
     p = load_params(params_path)
     env, driver = make_scenario(scenario, p), careful_driver(scenario)
     out = []
@@ -68,21 +86,23 @@ def careful_episodes(params_path: Path, scenario: str) -> list[tuple[int, str, n
         rewards = []
         while True:
             _, r, term, trunc, info = env.step(driver(env))
-            rewards.append(float(r))
+            rewards.append(step_reward(r, info.get("reward_terms", {}), without))
             if term or trunc:
                 break
         out.append((seed, str(info["termination"]), np.asarray(rewards)))
     return out
 
 
-def run_episodes(run: Path, from_iteration: int) -> list[tuple[int, str, np.ndarray]]:
+def run_episodes(
+    run: Path, from_iteration: int, without: Sequence[str] = ()
+) -> list[tuple[int, str, np.ndarray]]:
     """A run's recorded evaluation episodes from ``from_iteration`` on: (seed, termination,
-    per-step rewards) each."""
+    per-step rewards less the terms in ``without``) each."""
     rec = run / "recordings"
     index = read_index(rec / INDEX_NAME)
     ev = index[(index["kind"] == "eval") & (index["iteration"] >= from_iteration)]
     return [
-        (int(r.episode_seed), str(r.termination), recorded_rewards(rec / r.mcap))
+        (int(r.episode_seed), str(r.termination), recorded_rewards(rec / r.mcap, without))
         for r in ev.itertuples()
     ]
 
@@ -131,14 +151,15 @@ def main() -> None:
     ap.add_argument("--scenario", default="intersection")
     ap.add_argument("--from-iteration", type=int, default=8000)
     ap.add_argument("--gamma-step", type=float, nargs="+", default=[0.99, 0.995, 0.997, 0.999, 1.0])
+    ap.add_argument("--without", nargs="+", default=[], metavar="TERM")
     a = ap.parse_args()
-    careful = careful_episodes(a.params, a.scenario)
+    careful = careful_episodes(a.params, a.scenario, a.without)
     rows, learned = [], []
     for run in a.runs:
         method = run.parent.name
         t = DECISION_STEPS[method]
         label = f"{run.parents[4].name}:{method}/{run.name}"  # <root>/seedK/runs/scen/method/seedK
-        learned.append(run_episodes(run, a.from_iteration))
+        learned.append(run_episodes(run, a.from_iteration, a.without))
         as_method = f"careful (as {method})"
         if as_method not in {r["policy"] for r in rows}:  # once per method: the same episodes
             rows.append(score(as_method, careful, t, a.gamma_step))

@@ -22,9 +22,10 @@ episodes:
   it could read speeds from, which the driver reads exactly).
 
 It prints each one's success rate, 95 % Wilson interval and terminations, on the
-learners' evaluation seeds and on seeds ``0..N-1``. The traffic itself is unchanged:
-the hidden cars and plans are hidden from the driver's decision only, and every other
-car decides on the whole road as before.
+learners' evaluation seeds and on seeds ``0..N-1`` (none with ``--seeds 0``), then the
+evaluation seeds that a driver did not finish, with each driver's termination there.
+The traffic itself is unchanged: the hidden cars and plans are hidden from the driver's
+decision only, and every other car decides on the whole road as before.
 """
 
 from __future__ import annotations
@@ -197,16 +198,24 @@ def main() -> None:
         "in view": BlindCareful(base, view=True, plans=True),
         "in view, no plans": BlindCareful(base, view=True, plans=False),
     }
-    seed_sets = {
-        f"eval ({p.train.eval_episodes})": list(eval_seeds(p.train.eval_episodes)),
-        f"0-{a.seeds - 1}": list(range(a.seeds)),
-    }
-    rows = []
+    eval_list = list(eval_seeds(p.train.eval_episodes))
+    seed_sets = {f"eval ({len(eval_list)})": eval_list}
+    if a.seeds > 0:
+        seed_sets[f"0-{a.seeds - 1}"] = list(range(a.seeds))
+    rows, on_eval = [], {}
     for label, driver in drivers.items():
         for seeds_label, seeds in seed_sets.items():
-            rows.append(row(label, seeds_label, episode_outcomes(env, driver, seeds, label)))
+            ends = episode_outcomes(env, driver, seeds, label)
+            rows.append(row(label, seeds_label, ends))
+            if seeds is eval_list:
+                on_eval[label] = ends
     print(f"{a.scenario}, {a.params or a.campaign}, BEV {env.bev_spec.view_m:.1f} m across")
     print(pd.DataFrame(rows).to_string(index=False, float_format=lambda x: f"{x:.2f}"))
+    by_seed = pd.DataFrame(on_eval, index=pd.Index(eval_list, name="eval seed"))
+    failed = by_seed[(by_seed != "success").any(axis=1)]
+    print()
+    print("evaluation seeds that a driver did not finish:")
+    print(failed.to_string() if len(failed) else "none")
 
 
 if __name__ == "__main__":
