@@ -55,3 +55,21 @@ def test_the_table_pairs_each_probe_run_with_the_baseline_seed(tmp_path: Path) -
     assert list(t["1k"]) == [0.5, 0.8]
     means = pc.seed_means(t, episodes=20)
     assert list(means["seeds"]) == [1, 1]
+
+
+def test_same_until_finds_where_a_probe_leaves_its_campaign(tmp_path: Path) -> None:
+    pc = _probe_compare()
+    its = [0, 1000, 2000, 3000]
+    base = _curve(its, [0.0, 0.2, 0.4, 0.6])
+    probe = _curve(its, [0.0, 0.2, 0.4, 0.9])  # leaves it after 2k
+    probe["wall_time_s"] = probe["wall_time_s"] * 2  # another machine's speed: ignored
+    for folder, curve in (("base", base), ("probe", probe)):
+        run = tmp_path / folder / "runs/intersection/taec/seed0"
+        run.mkdir(parents=True)
+        curve.to_csv(run / "curve.csv", index=False)
+    at = {
+        n: pc.same_until("intersection", tmp_path / "probe", tmp_path / "base", n)
+        for n in (2000, 3000)
+    }
+    assert bool(at[2000]["equal"].iloc[0]) and int(at[2000]["evaluations"].iloc[0]) == 3
+    assert not bool(at[3000]["equal"].iloc[0])

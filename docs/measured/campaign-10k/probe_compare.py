@@ -2,7 +2,7 @@
 
     python docs/measured/campaign-10k/probe_compare.py --probe docs/measured/lr_probe \
         --labels constant decay [--baseline docs/measured/campaign-c4] [--scenario intersection] \
-        [--at 2000 5000 10000]
+        [--at 2000 5000 10000] [--same-until 10000]
 
 For each method and seed that both the probe (``PROBE/runs/``) and the baseline campaign
 (``BASELINE/runs/``) have finished, prints success at the ``--at`` iterations (2k, 5k and
@@ -13,6 +13,11 @@ success between consecutive evaluations from 5k on: the evaluation episodes are 
 it is the policy that moves), α at the end, and the simulator steps (thousands) and wall
 minutes the run took; then the seed means of the two, with the 95 % Wilson interval of
 the final window's pooled episodes.
+
+With ``--same-until N`` it first checks, run by run, that the probe's evaluations up to
+iteration ``N`` equal the baseline's (every evaluation column but the wall time): a probe
+whose change acts only later (a longer run, a late decay) must repeat its campaign to
+there, and any difference means the two did not run the same code on the same data.
 """
 
 from __future__ import annotations
@@ -78,6 +83,30 @@ def table(
     return pd.DataFrame(rows)
 
 
+SAME_COLUMNS_EXCLUDED = ("wall_time_s",)
+"""Columns a repeated run may differ in: the machine's speed, not the learning."""
+
+
+def same_until(scenario: str, probe: Path, baseline: Path, until: int) -> pd.DataFrame:
+    """Per (method, seed) both folders finished: how many evaluations up to ``until`` the
+    two runs share, and whether they are equal in every column but
+    :data:`SAME_COLUMNS_EXCLUDED` (to float precision ``1e-9``)."""
+    rows = []
+    for curve in sorted((probe / "runs").glob(f"{scenario}/*/seed*/curve.csv")):
+        method, seed = curve.parent.parent.name, curve.parent.name
+        other = baseline / "runs" / scenario / method / seed / "curve.csv"
+        if not other.is_file():
+            continue
+        a, b = (pd.read_csv(x) for x in (curve, other))
+        a, b = (c[c["iteration"] <= until].reset_index(drop=True) for c in (a, b))
+        cols = [c for c in a.columns if c in b.columns and c not in SAME_COLUMNS_EXCLUDED]
+        equal = len(a) == len(b) and bool(
+            np.allclose(a[cols].to_numpy(float), b[cols].to_numpy(float), rtol=0, atol=1e-9)
+        )
+        rows.append({"method": method, "seed": seed, "evaluations": len(a), "equal": equal})
+    return pd.DataFrame(rows)
+
+
 def seed_means(t: pd.DataFrame, episodes: int) -> pd.DataFrame:
     """Seed means per (method, label), the final window's Wilson interval over its
     ``seeds x WINDOW x episodes`` pooled episodes, and the seed count."""
@@ -99,7 +128,13 @@ def main() -> None:
     ap.add_argument("--scenario", default="intersection")
     ap.add_argument("--episodes", type=int, default=20, help="evaluation episodes per evaluation")
     ap.add_argument("--at", type=int, nargs="+", default=list(AT), help="iterations to show")
+    ap.add_argument("--same-until", type=int, default=None, metavar="N")
     a = ap.parse_args()
+    if a.same_until is not None:
+        same = same_until(a.scenario, a.probe, a.baseline, a.same_until)
+        print(f"evaluations up to {a.same_until:,} equal to the baseline's:")
+        print(same.to_string(index=False) if len(same) else "no run in both")
+        print()
     t = table(a.scenario, a.probe, a.baseline, tuple(a.labels), tuple(a.at))
     if t.empty:
         raise SystemExit(f"no run of {a.scenario} in both {a.probe} and {a.baseline}")
