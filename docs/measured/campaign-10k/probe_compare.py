@@ -23,6 +23,7 @@ there, and any difference means the two did not run the same code on the same da
 from __future__ import annotations
 
 import argparse
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -57,6 +58,18 @@ def summary(curve: pd.DataFrame, at_iterations: tuple[int, ...] = AT) -> dict[st
     return out
 
 
+def paired_runs(
+    scenario: str, probe: Path, baseline: Path
+) -> Iterator[tuple[str, str, Path, Path]]:
+    """``(method, seed, probe curve.csv, baseline curve.csv)`` for every run of
+    ``scenario`` that both folders finished, in the probe's sorted order."""
+    for curve in sorted((probe / "runs").glob(f"{scenario}/*/seed*/curve.csv")):
+        method, seed = curve.parent.parent.name, curve.parent.name
+        other = baseline / "runs" / scenario / method / seed / "curve.csv"
+        if other.is_file():
+            yield method, seed, curve, other
+
+
 def table(
     scenario: str,
     probe: Path,
@@ -66,11 +79,7 @@ def table(
 ) -> pd.DataFrame:
     """One row per (method, seed, label) for every seed both folders finished."""
     rows = []
-    for curve in sorted((probe / "runs").glob(f"{scenario}/*/seed*/curve.csv")):
-        method, seed = curve.parent.parent.name, curve.parent.name
-        other = baseline / "runs" / scenario / method / seed / "curve.csv"
-        if not other.is_file():
-            continue
+    for method, seed, curve, other in paired_runs(scenario, probe, baseline):
         for label, path in zip(labels, (other, curve), strict=True):
             rows.append(
                 {
@@ -92,11 +101,7 @@ def same_until(scenario: str, probe: Path, baseline: Path, until: int) -> pd.Dat
     two runs share, and whether they are equal in every column but
     :data:`SAME_COLUMNS_EXCLUDED` (to float precision ``1e-9``)."""
     rows = []
-    for curve in sorted((probe / "runs").glob(f"{scenario}/*/seed*/curve.csv")):
-        method, seed = curve.parent.parent.name, curve.parent.name
-        other = baseline / "runs" / scenario / method / seed / "curve.csv"
-        if not other.is_file():
-            continue
+    for method, seed, curve, other in paired_runs(scenario, probe, baseline):
         a, b = (pd.read_csv(x) for x in (curve, other))
         a, b = (c[c["iteration"] <= until].reset_index(drop=True) for c in (a, b))
         cols = [c for c in a.columns if c in b.columns and c not in SAME_COLUMNS_EXCLUDED]
