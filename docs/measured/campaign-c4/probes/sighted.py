@@ -46,6 +46,7 @@ import pandas as pd
 import yaml
 from tqdm import tqdm
 
+from taec.envs.preview import drive_episode
 from taec.envs.scenarios import ScenarioEnv, make_scenario
 from taec.envs.scripted import CarefulDriver, careful_driver
 from taec.envs.traffic import TrafficRules
@@ -155,15 +156,10 @@ def episode_outcomes(
     env: ScenarioEnv, driver: Driver, seeds: Sequence[int], label: str
 ) -> list[str]:
     """The termination of one episode per seed (``"success"``, ``"crash"``, ...)."""
-    out = []
-    for seed in tqdm(seeds, desc=label, unit="episode", leave=False):
-        env.reset(seed=seed)
-        while True:
-            _, _, term, trunc, info = env.step(driver(env))
-            if term or trunc:
-                break
-        out.append(str(info["termination"]))
-    return out
+    return [
+        str(drive_episode(env, env, seed, driver)[0]["termination"])
+        for seed in tqdm(seeds, desc=label, unit="episode", leave=False)
+    ]
 
 
 def row(label: str, seeds_label: str, ends: list[str]) -> dict[str, object]:
