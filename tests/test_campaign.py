@@ -393,3 +393,15 @@ def test_cell_order_finishes_a_cell_before_the_next_and_keeps_first_appearance()
     # cell that still has its seed 0, its two seeds together
     rest = [j.name for j in c.cell_order([j for j in todo if j.name != "ablation/T1_z3/seed0"])]
     assert rest[-2:] == ["ablation/T1_z3/seed1", "ablation/T1_z3/seed2"]
+
+
+def test_until_means_the_next_time_that_clock_time_comes() -> None:
+    import datetime as dt
+
+    c = _campaign()
+    evening = dt.datetime(2026, 12, 23, 22, 9, 30)
+    # a session that starts at 22:09 and ends after midnight stops its runner at 00:35
+    # tomorrow, not at today's 00:35, which has passed and would skip every job
+    assert c.next_time_of_day("00:35", evening) == dt.datetime(2026, 12, 24, 0, 35)
+    assert c.next_time_of_day("23:50", evening) == dt.datetime(2026, 12, 23, 23, 50)
+    assert c.next_time_of_day("22:09", evening) == dt.datetime(2026, 12, 24, 22, 9)

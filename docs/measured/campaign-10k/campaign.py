@@ -409,6 +409,14 @@ def _commit() -> str:
     return out.stdout.strip()
 
 
+def next_time_of_day(hh_mm: str, now: dt.datetime) -> dt.datetime:
+    """The first moment at ``hh_mm`` (24-hour clock) after ``now``: today's, or
+    tomorrow's when today's has passed (``--until 00:35`` at 22:09 means after midnight)."""
+    h, m = map(int, hh_mm.split(":"))
+    at = now.replace(hour=h, minute=m, second=0, microsecond=0)
+    return at if at > now else at + dt.timedelta(days=1)
+
+
 def run(
     root: Path,
     results: Path,
@@ -428,10 +436,7 @@ def run(
         j for j in jobs(p) if not _done(j, results) and (not only or any(o in j.name for o in only))
     ]
     todo = (cell_order(todo) if by_cell else todo)[: limit or None]
-    deadline = None
-    if until:
-        h, m = map(int, until.split(":"))
-        deadline = dt.datetime.now().replace(hour=h, minute=m, second=0, microsecond=0)
+    deadline = next_time_of_day(until, dt.datetime.now()) if until else None
     results.mkdir(parents=True, exist_ok=True)
     _same_params_as_before(p, results / "params.yaml")
     lock = threading.Lock()  # one prerequisite build at a time; each job waits for its own
