@@ -82,7 +82,7 @@ vae:
 scenarios:
   names: [highway, roundabout, intersection]
   preview_episodes: 10   # scripted episodes the `scenario` stage records
-  reference_episodes: 100  # seeds over which it measures the careful driver and the follower
+  reference_episodes: 100  # seeds over which it measures the careful, sighted and follower drivers
   traffic_density: 0.3   # 0.3 = highway-env's own default traffic (cars/s too); per scenario below
   stock_traffic: false   # true: highway-env's own NPCs (reversing, no yielding), for comparison
   route_corridor_m: 4.0  # farther from the route (one lane width) ends the episode off_road

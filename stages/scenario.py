@@ -3,8 +3,9 @@
 Writes ``bev_channels.png`` (the five observation channels of one step),
 ``summary.json`` (route length, time limit, traffic settings, and how the reference
 drivers fare over ``scenarios.reference_episodes`` seeds: the privileged careful driver,
-the reachable ceiling, and the simple pure-pursuit follower; success rate, completion,
-return, terminations, failed seeds) and,
+the reachable ceiling; the same driver on a learner's information, the "sighted" one;
+and the simple pure-pursuit follower; success rate, completion, return, terminations,
+failed seeds; the careful and sighted drivers on the evaluation seeds too) and,
 unless ``recording.enabled`` is false, ``recordings/``: the same scripted episodes
 driven again and recorded (MCAP and Rerun, with ``index.parquet``), so that the timing
 in ``summary.json`` stays the simulator's own.
@@ -69,9 +70,11 @@ def main(argv: list[str] | None = None) -> int:
     ref = summary["reference_drivers"]
     print(
         f"scenario {args.name}: careful driver success {ref['careful']['success_rate']:.0%}, "
+        f"sighted {ref['sighted']['success_rate']:.0%}, "
         f"follower {ref['follower']['success_rate']:.0%} "
         f"({params.scenarios.reference_episodes} seeds; careful "
-        f"{ref['careful_on_eval_seeds']['success_rate']:.0%} on the "
+        f"{ref['careful_on_eval_seeds']['success_rate']:.0%}, sighted "
+        f"{ref['sighted_on_eval_seeds']['success_rate']:.0%} on the "
         f"{params.train.eval_episodes} evaluation seeds), "
         f"{summary['env_steps_per_s']:.0f} env steps/s -> {out}"
     )

@@ -100,6 +100,11 @@ def test_scenario_stage_outputs(repo: Path) -> None:
         on_eval = s["reference_drivers"]["careful_on_eval_seeds"]  # the learners' episodes
         assert on_eval["episodes"] == TINY["train"]["eval_episodes"]
         assert set(on_eval["failed_seeds"]) <= {"1000000"}
+        # the careful driver on a learner's information, on the same seeds
+        sighted = s["reference_drivers"]["sighted"]
+        assert sighted["episodes"] == 2 and 0.0 <= sighted["success_rate"] <= 1.0
+        sighted_eval = s["reference_drivers"]["sighted_on_eval_seeds"]
+        assert sighted_eval["episodes"] == TINY["train"]["eval_episodes"]
         previews = pd.read_parquet(out / "recordings/index.parquet")
         assert list(previews["episode_id"]) == ["preview-seed0"]
         assert cli.main(["verify", str(out)]) == 0

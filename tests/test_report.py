@@ -361,11 +361,15 @@ def test_report_shows_the_careful_driver_as_the_ceiling(synthetic: Path, tmp_pat
     path.write_text(json.dumps({"reference_drivers": ref}))
     out = tmp_path / "report"
     summary = build_report(_params(), synthetic, out)
-    assert summary["ceiling"] == {"highway": {"careful_success": 0.98, "follower_success": 0.61}}
+    assert summary["ceiling"]["highway"]["careful_success"] == 0.98
+    assert summary["ceiling"]["highway"]["follower_success"] == 0.61
     ceiling = pd.read_csv(out / "tables/ceiling.csv")
-    # a summary from before the careful driver drove the evaluation seeds: blank there
-    assert ceiling["careful_success_eval_seeds"].isna().all()
-    assert ceiling.drop(columns="careful_success_eval_seeds").to_dict("records") == [
+    # a summary from before the careful driver drove the evaluation seeds, and before the
+    # sighted driver: blank there
+    blank = [c for c in ceiling.columns if c.startswith("sighted_")]
+    blank.append("careful_success_eval_seeds")
+    assert len(blank) == 4 and ceiling[blank].isna().all().all()
+    assert ceiling.drop(columns=blank).to_dict("records") == [
         {
             "scenario": "highway",
             "careful_success": 0.98,
@@ -377,10 +381,15 @@ def test_report_shows_the_careful_driver_as_the_ceiling(synthetic: Path, tmp_pat
         }
     ]
     ref["careful_on_eval_seeds"] = {"success_rate": 0.95, "road_completion": 1.0, "episodes": 20}
+    ref["sighted"] = {"success_rate": 0.93, "road_completion": 0.97, "episodes": 100}
+    ref["sighted_on_eval_seeds"] = {"success_rate": 0.9, "road_completion": 0.96, "episodes": 20}
     path.write_text(json.dumps({"reference_drivers": ref}))
-    build_report(_params(), synthetic, out)
+    summary = build_report(_params(), synthetic, out)
     row = pd.read_csv(out / "tables/ceiling.csv").iloc[0]
     assert (row["careful_success_eval_seeds"], row["eval_episodes"]) == (0.95, 20)
+    assert (row["sighted_success"], row["sighted_completion"]) == (0.93, 0.97)
+    assert row["sighted_success_eval_seeds"] == 0.9
+    assert summary["ceiling"]["highway"]["sighted_success"] == 0.93
     report = (out / "REPORT.md").read_text()
     assert "## The reachable ceiling" in report and "| highway    |              0.98 |" in report
     scenarios = _params().scenarios.names

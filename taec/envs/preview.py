@@ -13,6 +13,7 @@ from tqdm import tqdm
 
 from taec.envs.scenarios import ScenarioEnv, inner_config
 from taec.envs.scripted import careful_driver, pure_pursuit_action
+from taec.envs.sighted import sighted_driver
 from taec.envs.tasks import task
 from taec.figures import plt, save_figure
 
@@ -122,10 +123,12 @@ def scripted_driver_stats(
     Saves the BEV of episode 0 at ``preview_step`` to ``png`` and returns the route,
     duration, traffic settings and the driver's outcomes: success rate, mean
     completion, mean return, termination counts and env steps per second. With
-    ``reference_episodes``, also both reference drivers' outcomes over that many seeds
-    (``reference_drivers``: the careful driver, the reachable ceiling, and the simple
-    follower); with ``eval_seeds`` too, the careful driver's outcomes on those, the
-    learners' evaluation episodes (``reference_drivers.careful_on_eval_seeds``).
+    ``reference_episodes``, also the reference drivers' outcomes over that many seeds
+    (``reference_drivers``: the careful driver, the reachable ceiling; the same driver
+    on a learner's information, :mod:`taec.envs.sighted`; and the simple follower);
+    with ``eval_seeds`` too, the careful and sighted drivers' outcomes on those, the
+    learners' evaluation episodes (``reference_drivers.careful_on_eval_seeds``,
+    ``sighted_on_eval_seeds``).
     """
     speed = task(env.name).follower_cruise_mps
     results = []
@@ -153,9 +156,13 @@ def scripted_driver_stats(
         reference["follower"] = driver_outcomes(
             env, lambda e: pure_pursuit_action(e, speed), seeds, "follower"
         )
+        reference["sighted"] = driver_outcomes(env, sighted_driver(env.name), seeds, "sighted")
         if eval_seeds:
             reference["careful_on_eval_seeds"] = driver_outcomes(
                 env, careful_driver(env.name), eval_seeds, "careful (evaluation seeds)"
+            )
+            reference["sighted_on_eval_seeds"] = driver_outcomes(
+                env, sighted_driver(env.name), eval_seeds, "sighted (evaluation seeds)"
             )
     return {
         "reference_drivers": reference,

@@ -131,11 +131,15 @@ class CarefulDriver:
         rules.ego, rules.ego_route = env.ego, env.route.lanes
         return rules
 
+    def _snapshot(self, rules: TrafficRules, env: ScenarioEnv) -> None:
+        """Take the snapshot this decision reads (every car, with its planned route)."""
+        rules.begin_act()
+
     def __call__(self, env: ScenarioEnv) -> np.ndarray:
         """The action for the current state of ``env``: ``(2,)`` float32 in [-1, 1]."""
         veh = env.params.vehicle
         rules = self._rules(env)
-        rules.begin_act()
+        self._snapshot(rules, env)
         acc = rules.acceleration(
             env.ego, idm=self.idm, v0=self.cruise_mps, gap_s=self.gap_s, until_entry=True
         )

@@ -381,6 +381,32 @@ class TrafficRules:
             for idx, off in path:
                 snap.on_lane.setdefault(idx, []).append((k, off))
 
+    def register_every_branch(self, skip: Any = None) -> None:
+        """Put every car of this ``act``'s snapshot (but ``skip``) on each branch it could
+        take at its next junction, not only on its planned route: a driver that does not
+        know the others' plans gives way to a car on any of its branches. Call it after
+        :meth:`begin_act`; it adds entries to the snapshot's ``on_lane`` and returns None.
+        """
+        snap = self._snap
+        assert snap is not None, "register_every_branch needs begin_act's snapshot"
+        graph = self.road.network.graph
+        for k, v in enumerate(snap.vehicles):
+            idx = getattr(v, "lane_index", None)
+            if v is skip or not idx or not hasattr(v, "route"):
+                continue
+            seen = set(snap.paths.get(k, []))
+            for nxt in graph.get(idx[1], {}):
+                saved = v.route
+                v.route = [idx, (idx[1], nxt, None)]  # the path it takes on that branch
+                try:
+                    path = self._path(v)
+                finally:
+                    v.route = saved
+                for lane, off in path:
+                    if (lane, off) not in seen:
+                        seen.add((lane, off))
+                        snap.on_lane.setdefault(lane, []).append((k, off))
+
     def _local(self, idx: LaneIndex) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Every snapshot vehicle's longitudinal and lateral position on lane ``idx`` and
         the half-extent of its footprint across that lane, ``(N,)`` each [m]; cached."""

@@ -252,10 +252,13 @@ def _report_md(
         "",
         "What a privileged careful driver (taec.envs.scripted.CarefulDriver: it knows every",
         "car's route and follows the traffic's own rules) and the simple route follower",
-        "reach in each scenario, measured by the `scenario` stage on seeds 0, 1, ... Fig. 7",
-        "draws the careful driver as a dashed line. `careful_success_eval_seeds` is the",
-        "careful driver on the learners' own evaluation episodes (blank in a summary made",
-        "before it was measured).",
+        "reach in each scenario, measured by the `scenario` stage on seeds 0, 1, ... The",
+        "`sighted` driver is the careful one held to a learner's information",
+        "(taec.envs.sighted): only the cars inside the BEV's square, none of their plans.",
+        "Fig. 7 draws the careful driver as a dashed line and the sighted one's success as",
+        "a dotted line. The `_eval_seeds` columns are these drivers on the learners' own",
+        "evaluation episodes. A column is blank where a summary was made before it was",
+        "measured.",
         "",
         sections["ceiling"],
         "",
@@ -359,6 +362,7 @@ def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
     summary["ceiling"] = {
         r["scenario"]: {
             "careful_success": r["careful_success"],
+            "sighted_success": r["sighted_success"],
             "follower_success": r["follower_success"],
         }
         for _, r in ceiling.iterrows()

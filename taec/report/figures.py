@@ -66,7 +66,8 @@ def plot_fig7(
         scenarios: row order.
         final: the PNG path (written atomically).
         ceiling: :func:`taec.report.ceiling.load_ceiling`'s table; the careful driver's
-            success and completion are drawn as dashed lines.
+            success and completion are drawn as dashed lines, the sighted driver's
+            success as a dotted line.
         protocol: one line under the title saying how the runs were trained.
     """
     ceil = {} if ceiling is None else {r["scenario"]: r for _, r in ceiling.iterrows()}
@@ -95,6 +96,11 @@ def plot_fig7(
                     "careful_success" if y == "success_rate" else "careful_completion"
                 ]
                 ax.axhline(level, color="k", ls="--", lw=1.0, label="careful driver (ceiling)")
+                sighted = float(ceil[scenario].get("sighted_success", float("nan")))
+                if y == "success_rate" and not np.isnan(sighted):
+                    ax.axhline(
+                        sighted, color="k", ls=":", lw=1.0, label="careful on a learner's view"
+                    )
             ax.set_xlabel(xlabel)
             ax.set_ylabel(ylabel)
             ax.set_ylim(-0.02, 1.02)

@@ -12,7 +12,8 @@ road, and it knows each car's planned route, so it knows which cars will cross i
 A learner sees the bird's-eye view: the cars whose centres are inside a ``size_px x
 m_per_px`` square (51.2 m) centred on the ego and turned with it, at t, t-1 and t-2, and
 nothing of their plans. This probe drives the careful driver four ways on the same
-episodes:
+episodes (:class:`taec.envs.sighted.SightedDriver`; the scenario stage measures the last
+of them as ``reference_drivers.sighted``):
 
 - ``careful``: as the scenario stage does;
 - ``no plans``: every car whose next junction is still ahead may take any of its
@@ -32,14 +33,11 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
-import math
 import sys
 import tempfile
 from collections import Counter
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -48,8 +46,8 @@ from tqdm import tqdm
 
 from taec.envs.preview import drive_episode
 from taec.envs.scenarios import ScenarioEnv, make_scenario
-from taec.envs.scripted import CarefulDriver, careful_driver
-from taec.envs.traffic import TrafficRules
+from taec.envs.scripted import careful_driver
+from taec.envs.sighted import SightedDriver
 from taec.methods.evaluate import eval_seeds
 from taec.params import Params, load_params
 from taec.report.tables import wilson_interval
@@ -70,86 +68,6 @@ def campaign_params(results: Path) -> Params:
         path = Path(tmp) / "params.yaml"
         path.write_text(yaml.safe_dump(campaign.campaign_params(results), sort_keys=False))
         return load_params(path)
-
-
-def in_view(env: ScenarioEnv, vehicle: Any) -> bool:
-    """True when ``vehicle``'s centre lies inside the ego's BEV square (ego-centred,
-    turned with the ego: ``size_px * m_per_px`` metres on a side)."""
-    ego, spec = env.ego, env.bev_spec
-    dx, dy = vehicle.position[0] - ego.position[0], vehicle.position[1] - ego.position[1]
-    c, s = math.cos(ego.heading), math.sin(ego.heading)
-    fwd, lat = c * dx + s * dy, -s * dx + c * dy
-    ahead = spec.ego_ahead_fraction * spec.view_m
-    return -(spec.view_m - ahead) <= fwd <= ahead and abs(lat) <= spec.view_m / 2
-
-
-@contextmanager
-def only_in_view(env: ScenarioEnv) -> Iterator[None]:
-    """Within the block the road holds only the ego and the cars :func:`in_view`; the
-    rules' ``held`` flags of the hidden cars are put back after it (they decide the
-    other cars' merges)."""
-    road, rules = env.inner.road, env.rules
-    vehicles = road.vehicles
-    held = dict(rules.held) if rules is not None else {}
-    road.vehicles = [v for v in vehicles if v is env.ego or in_view(env, v)]
-    try:
-        yield
-    finally:
-        road.vehicles = vehicles
-        if rules is not None:
-            rules.held = {**held, env.ego: rules.held.get(env.ego, False)}
-
-
-def add_every_branch(rules: TrafficRules, ego: Any) -> None:
-    """Register every car of the rules' snapshot on each branch it could take at its
-    next junction, not only on its planned route (in place, on ``snap.on_lane``)."""
-    snap = rules._snap  # noqa: SLF001 - a probe of the rules' own snapshot
-    assert snap is not None
-    graph = rules.road.network.graph
-    for k, v in enumerate(snap.vehicles):
-        idx = getattr(v, "lane_index", None)
-        if v is ego or not idx or not hasattr(v, "route"):
-            continue
-        seen = {(lane, off) for lane, off in snap.paths.get(k, [])}
-        for nxt in graph.get(idx[1], {}):
-            saved = v.route
-            v.route = [idx, (idx[1], nxt, None)]
-            try:
-                path = rules._path(v)  # noqa: SLF001
-            finally:
-                v.route = saved
-            for lane, off in path:
-                if (lane, off) not in seen:
-                    seen.add((lane, off))
-                    snap.on_lane.setdefault(lane, []).append((k, off))
-
-
-class BlindCareful(CarefulDriver):
-    """The careful driver without the other cars' plans and/or beyond the BEV's square
-    (module docstring). ``driver(env)`` returns the ``(2,)`` float32 normalised action."""
-
-    def __init__(self, base: CarefulDriver, view: bool, plans: bool) -> None:
-        super().__init__(base.cruise_mps, base.gap_s, base.idm)
-        self.view, self.plans = view, plans
-
-    def __call__(self, env: ScenarioEnv) -> np.ndarray:
-        rules = self._rules(env)
-        if not self.plans:  # this call's snapshot also registers every branch
-            begin = rules.begin_act
-
-            def begin_without_plans() -> None:
-                begin()
-                add_every_branch(rules, env.ego)
-
-            rules.begin_act = begin_without_plans  # type: ignore[method-assign]
-        try:
-            if self.view:
-                with only_in_view(env):
-                    return super().__call__(env)
-            return super().__call__(env)
-        finally:
-            if not self.plans:
-                del rules.begin_act  # the instance attribute: the class's method again
 
 
 def episode_outcomes(
@@ -190,9 +108,9 @@ def main() -> None:
     env, base = make_scenario(a.scenario, p), careful_driver(a.scenario)
     drivers: dict[str, Driver] = {
         "careful": base,
-        "no plans": BlindCareful(base, view=False, plans=False),
-        "in view": BlindCareful(base, view=True, plans=True),
-        "in view, no plans": BlindCareful(base, view=True, plans=False),
+        "no plans": SightedDriver(base, view=False, plans=False),
+        "in view": SightedDriver(base, view=True, plans=True),
+        "in view, no plans": SightedDriver(base, view=True, plans=False),
     }
     eval_list = list(eval_seeds(p.train.eval_episodes))
     seed_sets = {f"eval ({len(eval_list)})": eval_list}

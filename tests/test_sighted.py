@@ -1,7 +1,7 @@
-"""The careful driver held to the learners' information (docs/measured/campaign-c4/probes/
-sighted.py): what it hides, it hides from the driver's decision only.
+"""The careful driver held to the learners' information (taec.envs.sighted): what it
+hides, it hides from the driver's decision only.
 
-The checks run in a fresh process (``python -m tests.test_probe_sighted``): highway-env's
+The checks run in a fresh process (``python -m tests.test_sighted``): highway-env's
 intersection changes IDMVehicle class attributes process-wide.
 """
 
@@ -9,15 +9,13 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from typing import Any
 
 import numpy as np
 
-from tests.helpers import REPO, json_from_module, load_script
-
-
-def _sighted():  # type: ignore[no-untyped-def]
-    return load_script("docs/measured/campaign-c4/probes/sighted.py", "probe_sighted")
+from taec.envs import sighted as s
+from tests.helpers import REPO, json_from_module
 
 
 def _checks() -> dict[str, Any]:
@@ -27,15 +25,13 @@ def _checks() -> dict[str, Any]:
     from taec.envs.scripted import careful_driver
     from taec.params import load_params
 
-    s = _sighted()
     p = load_params(REPO / "params.yaml")
     env, base = make_scenario("intersection", p), careful_driver("intersection")
-    blind = s.BlindCareful(base, view=True, plans=False)
-    in_view = s.BlindCareful(base, view=True, plans=True)
+    blind = s.sighted_driver("intersection")
+    in_view = s.SightedDriver(base, view=True, plans=True)
     out: dict[str, Any] = {
         "road_kept": True,
         "held_kept": True,
-        "begin_act_restored": True,
         "max_branches": 0,
         "same_when_all_in_view": [],
         "hidden_seen": 0,
@@ -57,7 +53,6 @@ def _checks() -> dict[str, Any]:
         blind(env)
         out["road_kept"] &= env.inner.road.vehicles == vehicles
         out["held_kept"] &= all(rules.held.get(v) == h for v, h in held.items() if v is not env.ego)
-        out["begin_act_restored"] &= "begin_act" not in vars(rules)
         # the blind snapshot: how many lanes a car that has not reached its junction is on
         snap = rules._snap
         assert snap is not None
@@ -74,9 +69,24 @@ def _checks() -> dict[str, Any]:
     return out
 
 
-def test_in_view_is_the_bev_square_turned_with_the_ego() -> None:
-    s = _sighted()
+def _highway_checks() -> dict[str, Any]:
+    """The highway has no rules installed: the driver brings its own and drives on them.
+    Returns 30 steps' actions and how many cars were out of view at the end."""
+    from taec.envs.scenarios import make_scenario
+    from taec.params import load_params
 
+    env = make_scenario("highway", load_params(REPO / "params.yaml"))
+    driver = s.sighted_driver("highway")
+    env.reset(seed=0)
+    actions = []
+    for _ in range(30):
+        actions.append(driver(env).tolist())
+        env.step(np.array(actions[-1], dtype=np.float32))
+    hidden = sum(not s.in_view(env, v) for v in env.inner.road.vehicles)
+    return {"actions": actions, "hidden": hidden}
+
+
+def test_in_view_is_the_bev_square_turned_with_the_ego() -> None:
     class Car:
         def __init__(self, x: float, y: float, heading: float = 0.0) -> None:
             self.position, self.heading = np.array([x, y]), heading
@@ -94,8 +104,8 @@ def test_in_view_is_the_bev_square_turned_with_the_ego() -> None:
 
 
 def test_the_blind_drivers_hide_from_the_decision_only() -> None:
-    out = json_from_module("tests.test_probe_sighted")
-    assert out["road_kept"] and out["held_kept"] and out["begin_act_restored"]
+    out = json_from_module("tests.test_sighted")
+    assert out["road_kept"] and out["held_kept"]
     # with every car in view, "in view" is the careful driver itself
     assert out["same_when_all_in_view"] and all(out["same_when_all_in_view"])
     assert out["hidden_seen"] > 0  # and with the BEV's square, cars were out of view
@@ -103,5 +113,13 @@ def test_the_blind_drivers_hide_from_the_decision_only() -> None:
     assert out["max_branches"] >= 1
 
 
+def test_the_sighted_driver_drives_the_highway_on_its_own_rules() -> None:
+    out = json_from_module("tests.test_sighted", "highway")
+    actions = np.array(out["actions"])
+    assert actions.shape == (30, 2) and np.all(np.abs(actions) <= 1.0)
+    assert np.any(actions[:, 0] != actions[0, 0])  # it decides, not a constant
+    assert out["hidden"] > 10  # most of the highway's cars are outside the square
+
+
 if __name__ == "__main__":
-    print(json.dumps(_checks()))
+    print(json.dumps(_highway_checks() if sys.argv[1:] == ["highway"] else _checks()))
