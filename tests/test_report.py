@@ -361,8 +361,11 @@ def test_report_shows_the_careful_driver_as_the_ceiling(synthetic: Path, tmp_pat
     path.write_text(json.dumps({"reference_drivers": ref}))
     out = tmp_path / "report"
     summary = build_report(_params(), synthetic, out)
-    assert summary["ceiling"]["highway"]["careful_success"] == 0.98
-    assert summary["ceiling"]["highway"]["follower_success"] == 0.61
+    # the summary is JSON for `dvc metrics`: a driver not measured is null, not NaN
+    assert summary["ceiling"] == {
+        "highway": {"careful_success": 0.98, "sighted_success": None, "follower_success": 0.61}
+    }
+    assert "NaN" not in (out / "summary.json").read_text()
     ceiling = pd.read_csv(out / "tables/ceiling.csv")
     # a summary from before the careful driver drove the evaluation seeds, and before the
     # sighted driver: blank there

@@ -361,9 +361,8 @@ def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
     summary = _summary(final, to_thr, claims, runs)
     summary["ceiling"] = {
         r["scenario"]: {
-            "careful_success": r["careful_success"],
-            "sighted_success": r["sighted_success"],
-            "follower_success": r["follower_success"],
+            key: _plain(r[key])
+            for key in ("careful_success", "sighted_success", "follower_success")
         }
         for _, r in ceiling.iterrows()
     }
