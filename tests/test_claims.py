@@ -482,12 +482,26 @@ def test_ablation_judges_learning_speed_not_the_final_window() -> None:
 
 
 @pytest.mark.parametrize(
-    ("t10z5", "verdict"),
-    [(0.78, "reproduced"), (0.7, "partly"), (0.6, "not reproduced")],  # against T20 z5's 80 %
+    ("t10z5", "verdict", "ties"),
+    [
+        (0.86, "reproduced", False),  # ahead of T20 z5's 80 % by more than a tie
+        (0.84, "partly", True),  # ahead, but within a tie: the top is shared
+        (0.78, "partly", True),  # behind, within a tie
+        (0.7, "partly", False),  # up to 15 points behind
+        (0.6, "not reproduced", False),
+    ],
 )
-def test_ablation_best_setting_margin(t10z5: float, verdict: str) -> None:
+def test_ablation_best_setting_margin(t10z5: float, verdict: str, ties: bool) -> None:
     rows = _rows([], _ablation_grid({(10, 5): t10z5, (20, 5): 0.8}))
     assert rows[ABL_BEST][1] == verdict
+    assert rows[ABL_BEST][0].endswith("; T10 z5 ties 1 other setting") == ties
+
+
+def test_ablation_best_tied_with_most_of_a_saturated_grid_is_partly() -> None:
+    # the highway: seven settings at the ceiling, one slow; ranked, but T10 z5 shares its top
+    means = {k: 1.0 for k in PAPER_GRID} | {(1, 2): 0.98, (1, 5): 0.96, (20, 10): 0.1}
+    rows = _rows([], _ablation_grid(means))
+    assert rows[ABL_BEST] == (_table(means) + AT_20K + "; T10 z5 ties 7 other settings", "partly")
 
 
 @pytest.mark.parametrize(
@@ -707,7 +721,7 @@ def test_flat_worst_margins_and_ties() -> None:
 @pytest.mark.parametrize(
     ("means", "verdict"),
     [
-        ({(10, 5): 0.75, (20, 5): 0.8}, "reproduced"),  # gap exactly -0.05
+        ({(10, 5): 0.85, (20, 5): 0.8}, "partly"),  # ahead by exactly a tie: still a tie
         ({(10, 5): 0.65, (20, 5): 0.8}, "partly"),  # gap exactly -0.15
     ],
 )

@@ -337,13 +337,21 @@ def test_ablation_claims() -> None:
     finals = {
         (1, 2): 0.1, (1, 5): 0.2, (1, 10): 0.1,  # means 12, 18, 12 %: T1 needs z5
         (10, 2): 0.7, (10, 5): 0.95, (10, 10): 0.6,  # 48, 63, 42 %: z5
-        (20, 2): 0.3, (20, 5): 0.5, (20, 10): 0.9,  # 24, 36, 60 %: z10
+        (20, 2): 0.3, (20, 5): 0.5, (20, 10): 0.8,  # 24, 36, 54 %: z10
     }  # fmt: skip
     cells = [_ablation_cell(t, z, f) for (t, z), f in finals.items()]
     v = check_claims([], cells, window=3).set_index("claim")["verdict"]
-    assert v["ablation: T = 10, z = 5 is the best setting"] == "reproduced"  # 63 vs 60 %
+    assert v["ablation: T = 10, z = 5 is the best setting"] == "reproduced"  # 63 vs 54 %
     assert v["ablation: a horizon of 1 learns poorly"] == "reproduced"
     assert v["ablation: longer horizons need larger latents"] == "reproduced"  # z 5, 5, 10
+    # 63 vs 60 %: ahead, but within a tie of T20 z10, so the ranking is only partly shown
+    finals[(20, 10)] = 0.9
+    cells = [_ablation_cell(t, z, f) for (t, z), f in finals.items()]
+    claims = check_claims([], cells, window=3).set_index("claim")
+    assert claims.loc["ablation: T = 10, z = 5 is the best setting", "verdict"] == "partly"
+    assert claims.loc["ablation: T = 10, z = 5 is the best setting", "measured"].endswith(
+        "; T10 z5 ties 1 other setting"
+    )
     finals[(1, 5)], finals[(10, 5)] = 1.0, 0.9  # now T1 z5 (66 %) beats everything
     cells = [_ablation_cell(t, z, f) for (t, z), f in finals.items()]
     v = check_claims([], cells, window=3).set_index("claim")["verdict"]

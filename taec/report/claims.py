@@ -273,7 +273,9 @@ def _ablation(ablation: dict[tuple[int, int], CellRuns]) -> list[Verdict]:
     learning-curve mean (:meth:`CellRuns.learning_mean`) over the budget every setting covered, once
     that is at least the paper's 10k, on the paper's 3 x 3 grid only. Where the whole grid
     is within :data:`_TIE` the scenario cannot rank the settings: "best" and "larger
-    latents" are then untested, while "T = 1 learns poorly" is refuted (it learnt as well)."""
+    latents" are then untested, while "T = 1 learns poorly" is refuted (it learnt as well).
+    "Best" is reproduced only when T10 z5 is ahead of every other setting by more than a
+    tie; tied at the top, or up to 15 points behind the best, it is partly."""
     labels = (
         ("ablation: T = 10, z = 5 is the best setting", "best"),
         ("ablation: a horizon of 1 learns poorly", "poor"),
@@ -292,10 +294,23 @@ def _ablation(ablation: dict[tuple[int, int], CellRuns]) -> list[Verdict]:
     ranked = max(area.values()) - min(area.values()) > _TIE + _EPS
     unranked = "" if ranked else "; every setting within 5 points: the scenario does not rank them"
 
+    main = area[(10, 5)]
     best_other = max(f for k, f in area.items() if k != (10, 5))
+    # "the best" is a ranking: tied at the top (within a tie of another setting, above or
+    # below) it is only partly shown, however many settings share the top
+    tied = [k for k, f in area.items() if k != (10, 5) and abs(f - main) <= _TIE + _EPS]
+    plural = "s" * (len(tied) != 1)
+    top = f"; T10 z5 ties {len(tied)} other setting{plural}" if tied and ranked else ""
+    gap = main - best_other
+    if not ranked:
+        best_verdict = "untested"
+    elif not tied and gap > 0:  # ahead of every other setting by more than a tie
+        best_verdict = "reproduced"
+    else:
+        best_verdict = "partly" if _at_least(gap, -0.15) else "not reproduced"
     best = (
-        ", ".join(f"T{t} z{z} {f:.0%}" for (t, z), f in area.items()) + at + unranked,
-        _graded(area[(10, 5)] - best_other, -_TIE, -0.15) if ranked else "untested",
+        ", ".join(f"T{t} z{z} {f:.0%}" for (t, z), f in area.items()) + at + unranked + top,
+        best_verdict,
     )
     t1 = max(f for (t, _), f in area.items() if t == 1)
     longer = max(f for (t, _), f in area.items() if t > 1)
