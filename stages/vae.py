@@ -5,7 +5,10 @@ Writes ``model.pt`` (weights and config; load with ``SkillVAE.load``), ``metrics
 (per-epoch training curves, a dvc plot), ``timing.json``, ``fig_reconstructions.png``,
 ``fig9_latent.png`` and the diversity check (``fig_diversity.png``;
 ``metrics.json["diversity"]``: the shares of the smooth feasible manoeuvres and of the
-library that the decoder covers over the RL's latent box, :mod:`taec.skills.diversity`). An
+library that the decoder covers over the RL's latent box, :mod:`taec.skills.diversity`) and
+the box's hold on the library (``metrics.json["box_fit"]``: the share of skills whose
+posterior mean lies in the box, and the errors of decoding the means clipped to it,
+:mod:`taec.vae.box_fit`). An
 interrupted run resumes from ``data/checkpoints/vae/T{T}_z{z}.pt``.
 """
 
@@ -24,9 +27,10 @@ from taec.params import load_params_or_exit
 from taec.skills import diversity
 from taec.skills.figures import plot_diversity
 from taec.skills.library import skills_from_frame
+from taec.vae.box_fit import box_fit
 from taec.vae.figures import plot_latent_map, plot_reconstructions
 from taec.vae.model import VaeConfig
-from taec.vae.train import train_vae
+from taec.vae.train import skills_tensor, train_vae
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -76,6 +80,10 @@ def main(argv: list[str] | None = None) -> int:
         "latent_box": params.methods.latent_box,
         **diversity.diversity_metrics(params.diversity, div_rows),
     }
+    result.metrics["box_fit"] = {
+        "latent_box": params.methods.latent_box,
+        **box_fit(result.model, skills_tensor(skills), params.methods.latent_box),
+    }
     with staged_dir(out) as tmp:
         result.model.save(tmp / "model.pt")
         write_json(result.metrics, tmp / "metrics.json")
@@ -98,7 +106,8 @@ def main(argv: list[str] | None = None) -> int:
         f"heading {m['val_heading_err_rad']:.4f} rad, speed {m['val_speed_err_mps']:.3f} "
         f"m/s, {train_s:.0f} s on {m['device']}; decoder covers "
         + ", ".join(f"{r['decoder_covers_reference']:.1%}" for r in div_rows)
-        + f" of the reference at v0 = {params.diversity.v0_mps} m/s -> {out}"
+        + f" of the reference at v0 = {params.diversity.v0_mps} m/s; the latent box holds"
+        f" {m['box_fit']['library_in_box']:.1%} of the library -> {out}"
     )
     return 0
 

@@ -83,6 +83,9 @@ def test_outputs_exist_with_contract_columns(repo: Path) -> None:
                 row = dec_div[f"v0_{v:g}mps"]
                 assert row["decoder_samples"] == TINY["diversity"]["decoder_samples"]
                 assert 0.0 <= row["decoder_covers_reference"] <= 1.0
+            fit = m["box_fit"]
+            assert fit["latent_box"] == TINY["methods"]["latent_box"]
+            assert 0.0 <= fit["library_in_box"] <= 1.0 and fit["clipped_ade_m"] >= 0.0
             for png in ("fig_reconstructions.png", "fig9_latent.png", "fig_diversity.png"):
                 assert (vae / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
             assert not (repo / f"data/checkpoints/vae/T{t}_z{z}.pt").exists()

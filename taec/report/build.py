@@ -94,6 +94,9 @@ def _stage_metrics(data: Path, params: Params) -> tuple[pd.DataFrame, pd.DataFra
                     "val_fde_m": m["val_fde_m"],
                     "val_heading_err_rad": m["val_heading_err_rad"],
                     "val_speed_err_mps": m["val_speed_err_mps"],
+                    # absent from models made before taec.vae.box_fit
+                    "library_in_box": m.get("box_fit", {}).get("library_in_box"),
+                    "clipped_ade_m": m.get("box_fit", {}).get("clipped_ade_m"),
                     "epochs": m.get("epochs"),
                 }
             )
@@ -279,6 +282,11 @@ def _report_md(
         "## Skill library and VAE",
         "",
         sections["library"],
+        "",
+        "`library_in_box`: the share of the library's skills whose posterior mean lies in the"
+        f" RL's latent box [-{params.methods.latent_box:g}, {params.methods.latent_box:g}]^d;"
+        " `clipped_ade_m` [m]: the displacement error of the skills decoded from the means"
+        " clipped to that box, the nearest the agent can reach.",
         "",
         sections["vae"],
         "",
