@@ -322,6 +322,11 @@ class VaeParams(_FloatsAccepted):
     """Size of the state and latent embeddings fed to the decoder LSTM."""
     beta_kl: float = Field(0.001, ge=0)
     """Weight of KL(q(z|tau) || N(0, I)), summed over latent dimensions."""
+    latent_squash: Literal["none", "tanh"] = "none"
+    """What the decoder reads of the Gaussian latent: ``none``, the sample itself, so the
+    RL's box [-latent_box, latent_box]^d holds only the skills whose latents fall inside
+    it; ``tanh``, its tanh, so every skill's latent lies in (-1, 1)^d and the box at
+    ``methods.latent_box: 1`` holds them all (the authors' VAE, REFERENCE §2)."""
     loss: VaeLossWeights = Field(default_factory=VaeLossWeights)
     lr: float = Field(2e-3, gt=0, le=1.0)
     """Adam learning rate."""
@@ -805,6 +810,12 @@ class Params(_Strict):
 
     @model_validator(mode="after")
     def _cross(self) -> Self:
+        if self.vae.latent_squash == "tanh" and self.methods.latent_box > 1.0:
+            raise ParamsError(
+                f"{self.methods.latent_box} is beyond the decoder's latents: with"
+                " vae.latent_squash = tanh they lie in (-1, 1); accepted: (0, 1]",
+                key="methods.latent_box",
+            )
         if self.train.eval_every > self.ablation.iterations:
             raise ParamsError(
                 f"{self.ablation.iterations} is below train.eval_every = {self.train.eval_every}"

@@ -357,3 +357,16 @@ def test_a_late_lr_decay_must_end_after_it_starts(tmp_path: Path) -> None:
     p = load_params(write_params(tmp_path / "params.yaml", d))
     assert p.methods.sac.lr_decay() == (5000, 10_000, 3e-5)
     assert p.methods.sac_for("taec").lr_decay() == (5000, 10_000, 3e-5)  # every SAC method
+
+
+def test_a_squashed_latent_refuses_a_box_beyond_it(tmp_path: Path) -> None:
+    d = tiny_dict()
+    d["vae"]["latent_squash"] = "tanh"
+    d["methods"]["latent_box"] = 1.5
+    msg = _error(tmp_path, d)
+    assert "key 'methods.latent_box'" in msg and "(0, 1]" in msg and "tanh" in msg
+    d["methods"]["latent_box"] = 1.0
+    assert load_params(write_params(tmp_path / "ok.yaml", d)).vae.latent_squash == "tanh"
+    d["vae"]["latent_squash"] = "sigmoid"
+    msg = _error(tmp_path, d)
+    assert "vae.latent_squash" in msg and "'none'" in msg and "'tanh'" in msg

@@ -170,3 +170,36 @@ def test_fast_decode_equals_the_differentiable_decoder(params) -> None:  # type:
         model.head.bias.add_(0.5)
         c_ref2, _ = model.decode_train(z, v0)
     torch.testing.assert_close(model.decode(z, v0)[0], c_ref2, atol=1e-4, rtol=0)
+
+
+def test_a_squashing_model_decodes_the_tanh_of_its_latent(params, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from taec.vae.box_fit import box_fit
+
+    d = params.model_dump()
+    d["vae"]["latent_squash"] = "tanh"
+    d["methods"]["latent_box"] = 1.0
+    cfg = VaeConfig.from_params(Params.model_validate(d), 10, 3)
+    assert cfg.squash and not VaeConfig.from_params(params, 10, 3).squash
+    torch.manual_seed(0)
+    model = SkillVAE(cfg).eval()
+    for p in model.to_posterior.parameters():  # posterior means well beyond +-1
+        p.data.mul_(40.0)
+    x = torch.as_tensor(rollout_demo_states(), dtype=torch.float32)
+    out = model(x, sample=False)
+    assert out["mu"].abs().max() > 1.0
+    torch.testing.assert_close(out["z"], torch.tanh(out["mu"]))
+    torch.testing.assert_close(out["recon"], model.decode_train(out["z"], x[:, 0, 3])[1])
+    assert box_fit(model, x, 1.0)["library_in_box"] == 1.0  # tanh: every latent inside
+    model.save(tmp_path / "m.pt")
+    assert SkillVAE.load(tmp_path / "m.pt").config.squash
+    # a model file from before the option reads as not squashing
+    old = {k: v for k, v in cfg.to_dict().items() if k != "squash"}
+    assert VaeConfig.from_dict(old).squash is False
+
+
+def rollout_demo_states() -> np.ndarray:
+    """Eight straight and turning 1-s skills from 8 m/s: states ``(8, 11, 4)``."""
+    from taec.params import VehicleParams
+    from taec.skills.diversity import reference_set
+
+    return reference_set(VehicleParams(), 8.0, 10, 3, 3, 2).states[:8]

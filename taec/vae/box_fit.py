@@ -6,7 +6,8 @@ outside the box is out of the agent's reach: the nearest it can ask for is the s
 decoded from the mean clipped to the box. The VAE's KL term pulls the means towards the
 prior N(0, I), but not into the box: in campaign-c4, the T20_z10 VAE put the straight
 10 m/s cruise at |mu| = 1.75, and its clipped mean drives 8.8 m/s
-(``docs/measured/campaign-c4/probes/speed_reach.py``).
+(``docs/measured/campaign-c4/probes/speed_reach.py``). With ``vae.latent_squash: tanh``
+the decoder reads tanh of the mean, inside (-1, 1)^d, so a box of 1 holds every skill.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ def box_fit(
     model: SkillVAE, states: torch.Tensor, latent_box: float, batch_size: int = 4096
 ) -> dict[str, float]:
     """The box's hold on the skills ``states (N, T + 1, 4)`` (ego frame; x, y [m],
-    heading [rad], v [m/s]), from their posterior means mu ``(N, d)``.
+    heading [rad], v [m/s]), from the decoder's latents mu ``(N, d)`` of their posterior
+    means (:meth:`SkillVAE.decoder_latent`).
 
     Returns:
         ``library_in_box``: share of skills with every |mu_i| <= ``latent_box``;
@@ -40,7 +42,7 @@ def box_fit(
     inside, mu_max = 0, []
     for a in range(0, n, batch_size):
         x = states[a : a + batch_size].to(dev, torch.float32)
-        mu, _ = model.encode(x)
+        mu = model.decoder_latent(model.encode(x)[0])
         peak = mu.abs().amax(dim=-1)
         inside += int((peak <= latent_box).sum().item())
         mu_max.append(peak.cpu())

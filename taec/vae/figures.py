@@ -48,7 +48,8 @@ def plot_reconstructions(
 
 @torch.no_grad()
 def plot_latent_map(model: SkillVAE, final: str | Path, seed: int = 0, samples: int = 2000) -> None:
-    """Fig. 9: decoded end points of z ~ N(0, I), coloured by latent coordinates.
+    """Fig. 9: decoded end points of z ~ N(0, I) (its tanh for a squashing model),
+    coloured by latent coordinates.
 
     Rows: the first (up to) three latent coordinates; columns: three initial speeds.
     """
@@ -57,7 +58,7 @@ def plot_latent_map(model: SkillVAE, final: str | Path, seed: int = 0, samples: 
     speeds = [0.2 * v_max, 0.5 * v_max, 0.85 * v_max]
     dims = list(range(min(3, c.latent_dim)))
     g = torch.Generator().manual_seed(seed)
-    z = torch.randn(samples, c.latent_dim, generator=g)
+    z = model.decoder_latent(torch.randn(samples, c.latent_dim, generator=g))
     fig, axes = plt.subplots(
         len(dims), len(speeds), figsize=(4.2 * len(speeds), 3.4 * len(dims)), squeeze=False
     )
@@ -74,6 +75,7 @@ def plot_latent_map(model: SkillVAE, final: str | Path, seed: int = 0, samples: 
             ax.set_ylabel("y_T [m]")
             ax.grid(alpha=0.3)
             fig.colorbar(sc, ax=ax)
-    fig.suptitle(f"decoded end points of z ~ N(0, I), T = {c.horizon}, z = {c.latent_dim}")
+    prior = "tanh(z), z ~ N(0, I)" if c.squash else "z ~ N(0, I)"
+    fig.suptitle(f"decoded end points of {prior}, T = {c.horizon}, z = {c.latent_dim}")
     fig.tight_layout()
     save_figure(fig, final)

@@ -39,6 +39,8 @@ class VaeConfig:
     hidden: int
     embed: int
     bicycle: Bicycle
+    squash: bool = False
+    """The decoder reads tanh of the Gaussian latent (``vae.latent_squash: tanh``)."""
 
     @classmethod
     def from_params(cls, params: Params, horizon: int, latent_dim: int) -> VaeConfig:
@@ -49,6 +51,7 @@ class VaeConfig:
             params.vae.hidden,
             params.vae.embed,
             Bicycle.from_params(params.vehicle),
+            squash=params.vae.latent_squash == "tanh",
         )
 
     @property
@@ -211,10 +214,17 @@ class SkillVAE(nn.Module):
             states[:, k + 1, 2], states[:, k + 1, 3] = hd, v
         return controls, states
 
+    def decoder_latent(self, gaussian: torch.Tensor) -> torch.Tensor:
+        """What the decoder reads of a Gaussian latent ``(B, d)`` (a posterior sample or
+        mean, or a prior draw): its tanh with ``config.squash``, else itself."""
+        return torch.tanh(gaussian) if self.config.squash else gaussian
+
     def forward(self, states: torch.Tensor, sample: bool = True) -> dict[str, torch.Tensor]:
-        """Encode, sample (or take the mean), decode. Returns a dict of tensors."""
+        """Encode, sample (or take the mean), decode. Returns a dict of tensors; ``z`` is
+        the decoder's latent (:meth:`decoder_latent` of the sample or mean)."""
         mu, logvar = self.encode(states)
-        z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar) if sample else mu
+        gaussian = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar) if sample else mu
+        z = self.decoder_latent(gaussian)
         controls, recon = self.decode_train(z, states[:, 0, 3])
         return {"mu": mu, "logvar": logvar, "z": z, "controls": controls, "recon": recon}
 
