@@ -69,7 +69,7 @@ vae:
   hidden: 64
   embed: 64
   beta_kl: 0.001
-  latent_squash: none  # tanh: the authors' VAE (REFERENCE §2); measured in docs/measured/squash_probe
+  latent_squash: none   # tanh: the authors' VAE (REFERENCE §2); worse at the intersection (docs/measured/squash_probe)
   loss: {position: 1.0, speed: 1.0, heading: 1.0, final_position: 0.1}
   lr: 0.002              # Adam, cosine-decayed to 0 over the epochs
   batch_size: 256
