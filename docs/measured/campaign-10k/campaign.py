@@ -365,6 +365,7 @@ NEW_KEYS_AS_BEFORE: dict[str, object] = {
     "methods.sac.lr_final": None,  # null: the constant lr that every earlier run used
     "methods.sac.lr_decay_start": 5000,  # not read while lr_final is null
     "methods.sac.lr_decay_end": 10_000,
+    "vae.latent_squash": "none",  # the decoder reads the latent itself, as every run did
 }
 _ABSENT = object()
 
