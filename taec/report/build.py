@@ -286,7 +286,8 @@ def _report_md(
         "`library_in_box`: the share of the library's skills whose posterior mean lies in the"
         f" RL's latent box [-{params.methods.latent_box:g}, {params.methods.latent_box:g}]^d;"
         " `clipped_ade_m` [m]: the displacement error of the skills decoded from the means"
-        " clipped to that box, the nearest the agent can reach.",
+        " clipped to that box, the nearest the agent can reach (both empty for models made"
+        " before the VAE stage measured them).",
         "",
         sections["vae"],
         "",
