@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import torch
 
-from taec.vae.model import SkillVAE
+from taec.vae.model import SkillVAE, per_skill_errors
 
 
 @torch.no_grad()
@@ -47,10 +47,9 @@ def box_fit(
         inside += int((peak <= latent_box).sum().item())
         mu_max.append(peak.cpu())
         for key, z in (("", mu), ("clipped_", mu.clamp(-latent_box, latent_box))):
-            _, rec = model.decode_train(z, x[:, 0, 3])
-            dist = torch.linalg.norm(rec[:, 1:, :2] - x[:, 1:, :2], dim=-1)
-            sums[f"{key}ade"] += dist.mean(-1).sum().item()
-            sums[f"{key}speed"] += (rec[:, 1:, 3] - x[:, 1:, 3]).abs().mean(-1).sum().item()
+            err = per_skill_errors(model.decode_train(z, x[:, 0, 3])[1], x)
+            sums[f"{key}ade"] += err["ade"].sum().item()
+            sums[f"{key}speed"] += err["speed"].sum().item()
     return {
         "library_in_box": inside / n,
         "mu_abs_max_p99": float(torch.quantile(torch.cat(mu_max), 0.99).item()),

@@ -281,6 +281,23 @@ def vae_loss(
 
 
 @torch.no_grad()
+def per_skill_errors(recon: torch.Tensor, states: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Per-skill errors of a reconstruction ``recon (N, T + 1, 4)`` against ``states``
+    (same shape; x, y [m], heading [rad], v [m/s]), over steps 1..T.
+
+    Returns ``(N,)`` tensors: ``ade`` and ``fde`` [m], ``heading`` (mean |wrapped heading
+    error| [rad]) and ``speed`` (mean |speed error| [m/s]).
+    """
+    rec, tgt = recon[:, 1:], states[:, 1:]
+    dist = torch.linalg.norm(rec[..., :2] - tgt[..., :2], dim=-1)
+    return {
+        "ade": dist.mean(-1),
+        "fde": dist[:, -1],
+        "heading": _wrap(rec[..., 2] - tgt[..., 2]).abs().mean(-1),
+        "speed": (rec[..., 3] - tgt[..., 3]).abs().mean(-1),
+    }
+
+
 def reconstruction_errors(
     model: SkillVAE, states: torch.Tensor, batch_size: int = 4096
 ) -> dict[str, float]:
@@ -297,12 +314,8 @@ def reconstruction_errors(
     for a in range(0, n, batch_size):
         x = states[a : a + batch_size].to(dev)
         out = model(x, sample=False)
-        rec, tgt = out["recon"][:, 1:], x[:, 1:]
-        dist = torch.linalg.norm(rec[..., :2] - tgt[..., :2], dim=-1)
-        sums["ade"] += dist.mean(-1).sum().item()
-        sums["fde"] += dist[:, -1].sum().item()
-        sums["heading"] += _wrap(rec[..., 2] - tgt[..., 2]).abs().mean(-1).sum().item()
-        sums["speed"] += (rec[..., 3] - tgt[..., 3]).abs().mean(-1).sum().item()
+        for key, err in per_skill_errors(out["recon"], x).items():
+            sums[key] += err.sum().item()
         mu, lv = out["mu"], out["logvar"]
         sums["kl"] += (0.5 * (mu**2 + lv.exp() - 1.0 - lv)).sum(-1).sum().item()
         amax = max(amax, out["controls"][..., 0].abs().max().item())
