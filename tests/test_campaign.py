@@ -405,3 +405,32 @@ def test_until_means_the_next_time_that_clock_time_comes() -> None:
     assert c.next_time_of_day("00:35", evening) == dt.datetime(2026, 12, 24, 0, 35)
     assert c.next_time_of_day("23:50", evening) == dt.datetime(2026, 12, 23, 23, 50)
     assert c.next_time_of_day("22:09", evening) == dt.datetime(2026, 12, 24, 22, 9)
+
+
+def test_compare_sums_each_groups_estimate_and_measured_minutes(tmp_path: Path) -> None:
+    import json
+
+    c = _campaign()
+    (tmp_path / "protocol.yaml").write_text("minutes: {highway/taec: 20, sac: 10}\n")
+    jobs = c.jobs(c.campaign_params(tmp_path))
+    taec = [j for j in jobs if j.kind == "train" and j.scenario == "highway" and j.method == "taec"]
+    sac = next(j for j in jobs if j.kind == "train" and j.method == "sac")
+    t20 = next(j for j in jobs if j.kind == "ablation" and j.horizon == 20)
+    for job, wall_s in ((taec[0], 600.0), (taec[1], 1800.0), (sac, 900.0), (t20, 3600.0)):
+        d = tmp_path / job.run_rel
+        d.mkdir(parents=True)
+        (d / "curve.csv").write_text("iteration\n0\n")
+        (d / "timing.json").write_text(json.dumps({"wall_time_s": wall_s}))
+    (tmp_path / taec[2].run_rel).mkdir(parents=True)  # unfinished: no curve, not counted
+    (tmp_path / taec[2].run_rel / "timing.json").write_text(json.dumps({"wall_time_s": 1e6}))
+
+    rows = {r["group"]: r for r in c.compare(tmp_path)}
+
+    assert rows["highway/taec"]["runs"] == 2
+    assert rows["highway/taec"]["estimate_min"] == 40.0
+    assert rows["highway/taec"]["measured_min"] == 40.0 and rows["highway/taec"]["ratio"] == 1.0
+    assert rows[f"{sac.scenario}/sac"]["ratio"] == pytest.approx(1.5)
+    t20_estimate = 20.0 / c.MINUTES["taec"] * c.MINUTES_PER_HORIZON[20]
+    assert rows["ablation/T20"]["estimate_min"] == pytest.approx(t20_estimate)
+    assert rows["all"]["runs"] == 4
+    assert rows["all"]["measured_min"] == pytest.approx(10 + 30 + 15 + 60)

@@ -14,6 +14,7 @@ library and the VAEs are rebuilt where they are needed; on CPU the same params g
 same bytes, so runs from different sessions share one skill space.
 
     python docs/measured/campaign-10k/campaign.py plan                # order + estimate
+    python docs/measured/campaign-10k/campaign.py compare             # estimate vs measured
     python docs/measured/campaign-10k/campaign.py run --root /work/campaign \\
         --results /work/main/docs/measured/campaign-10k --until 15:30
     python docs/measured/campaign-10k/campaign.py partial --root /work/campaign  # see below
@@ -235,6 +236,38 @@ def plan(results: Path, workers: int) -> None:
         f"{len(todo)} runs left, {total / 60:.1f} h of runs, ~{total / 60 / workers:.1f} h"
         f" with {workers} at once"
     )
+
+
+def compare(results: Path) -> list[dict[str, object]]:
+    """Estimate against measurement for every finished run in ``results``, grouped by
+    cell kind (``highway/taec``; ``ablation/T20``): runs, the :func:`_minutes` estimate
+    and the measured training time (``timing.json``'s ``wall_time_s``, summed over a
+    resumed run's pieces), both in minutes, and their ratio. Prints a table and returns
+    its rows; the last row, ``all``, sums them."""
+    groups: dict[str, list[float]] = {}
+    for j in jobs(campaign_params(results)):
+        timing = results / j.run_rel / "timing.json"
+        if not _done(j, results) or not timing.is_file():
+            continue
+        key = f"{j.scenario}/{j.method}" if j.kind == "train" else f"ablation/T{j.horizon}"
+        g = groups.setdefault(key, [0, 0.0, 0.0])
+        g[0] += 1
+        g[1] += _minutes(j, results)
+        g[2] += float(json.loads(timing.read_text())["wall_time_s"]) / 60
+    n, est, meas = (sum(g[i] for g in groups.values()) for i in range(3))
+    rows = [
+        {"group": k, "runs": int(g[0]), "estimate_min": g[1], "measured_min": g[2]}
+        for k, g in [*groups.items(), ("all", [n, est, meas])]
+    ]
+    print(f"{'group':<26}{'runs':>5}{'estimate [min]':>16}{'measured [min]':>16}{'ratio':>7}")
+    for r in rows:
+        ratio = r["measured_min"] / r["estimate_min"] if r["estimate_min"] else float("nan")
+        r["ratio"] = ratio
+        print(
+            f"{r['group']:<26}{r['runs']:>5}{r['estimate_min']:>16.0f}"
+            f"{r['measured_min']:>16.0f}{ratio:>7.2f}"
+        )
+    return rows
 
 
 def _write_params(p: dict, path: Path) -> Path:
@@ -644,7 +677,7 @@ def report(results: Path) -> None:
 def main() -> None:
     """Command line (module docstring)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    commands = ["plan", "run", "partial", "report", "flags", "adopt", "adopt-main"]
+    commands = ["plan", "compare", "run", "partial", "report", "flags", "adopt", "adopt-main"]
     ap.add_argument("command", choices=commands)
     ap.add_argument("--root", type=Path, default=Path("/work/campaign"))
     ap.add_argument("--results", type=Path, default=HERE)
@@ -658,6 +691,8 @@ def main() -> None:
     a = ap.parse_args()
     if a.command == "plan":
         plan(a.results, a.workers)
+    elif a.command == "compare":
+        compare(a.results)
     elif a.command == "flags":
         print(flags(a.results))
     elif a.command == "partial":
