@@ -280,7 +280,6 @@ def vae_loss(
     return loss, terms
 
 
-@torch.no_grad()
 def per_skill_errors(recon: torch.Tensor, states: torch.Tensor) -> dict[str, torch.Tensor]:
     """Per-skill errors of a reconstruction ``recon (N, T + 1, 4)`` against ``states``
     (same shape; x, y [m], heading [rad], v [m/s]), over steps 1..T.
@@ -298,6 +297,7 @@ def per_skill_errors(recon: torch.Tensor, states: torch.Tensor) -> dict[str, tor
     }
 
 
+@torch.no_grad()
 def reconstruction_errors(
     model: SkillVAE, states: torch.Tensor, batch_size: int = 4096
 ) -> dict[str, float]:
