@@ -434,3 +434,51 @@ def test_compare_sums_each_groups_estimate_and_measured_minutes(tmp_path: Path) 
     assert rows["ablation/T20"]["estimate_min"] == pytest.approx(t20_estimate)
     assert rows["all"]["runs"] == 4
     assert rows["all"]["measured_min"] == pytest.approx(10 + 30 + 15 + 60)
+
+
+def _finish(results: Path, job, wall_s: float) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    d = results / job.run_rel
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "curve.csv").write_text("iteration\n0\n")
+    (d / "timing.json").write_text(json.dumps({"wall_time_s": wall_s}))
+
+
+def test_a_groups_measured_mean_replaces_the_estimate_once_one_of_its_runs_ends(
+    tmp_path: Path,
+) -> None:
+    c = _campaign()
+    ablation = [j for j in c.jobs(c.campaign_params(tmp_path)) if j.kind == "ablation"]
+    t1 = [j for j in ablation if j.horizon == 1]
+    t20 = next(j for j in ablation if j.horizon == 20)
+    _finish(tmp_path, t1[0], 1500.0)
+    _finish(tmp_path, t1[1], 1860.0)
+
+    means = c.measured_means(tmp_path)
+
+    assert means == {"ablation/T1": pytest.approx(28.0)}
+    assert c._expected_minutes(t1[2], tmp_path, means) == pytest.approx(28.0)
+    assert c._expected_minutes(t20, tmp_path, means) == c._minutes(t20, tmp_path)
+
+
+def test_until_skips_a_job_its_groups_measured_runs_say_would_end_too_late(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import datetime as dt
+
+    c = _campaign()
+    root, results = tmp_path / "root", tmp_path / "results"
+    t1 = [j for j in c.jobs(c.campaign_params(results)) if j.kind == "ablation" and j.horizon == 1]
+    ran: list[str] = []
+    monkeypatch.setattr(c, "_run_job", lambda job, *args: ran.append(job.name) or 1.0)
+    monkeypatch.setattr(c, "_prerequisites", lambda *args: None)
+    monkeypatch.setattr(c, "_commit", lambda: "abc1234")
+    until = f"{dt.datetime.now() + dt.timedelta(minutes=c.MINUTES_PER_HORIZON[1] + 5):%H:%M}"
+
+    c.run(root, results, 1, until, None, scenarios=False, only=[t1[1].name])
+    assert ran == [t1[1].name]  # the estimate alone fits: it runs
+
+    _finish(results, t1[0], 3600.0)  # a measured T = 1 run took an hour
+    c.run(root, results, 1, until, None, scenarios=False, only=[t1[2].name])
+    assert ran == [t1[1].name]

@@ -227,45 +227,81 @@ def cell_order(todo: list[Job]) -> list[Job]:
 
 
 def plan(results: Path, workers: int) -> None:
-    """Print the remaining jobs in order and the estimated wall time."""
+    """Print the remaining jobs in order and the expected wall time
+    (:func:`_expected_minutes`: measured where the job's group has finished runs)."""
     todo = [j for j in jobs(campaign_params(results)) if not _done(j, results)]
-    total = sum(_minutes(j, results) for j in todo)
+    means = measured_means(results)
+    minutes = {j: _expected_minutes(j, results, means) for j in todo}
+    total = sum(minutes.values())
     for j in todo:
-        print(f"{j.name:<40} ~{_minutes(j, results):.0f} min")
+        print(f"{j.name:<40} ~{minutes[j]:.0f} min")
     print(
         f"{len(todo)} runs left, {total / 60:.1f} h of runs, ~{total / 60 / workers:.1f} h"
         f" with {workers} at once"
     )
 
 
+def _group(job: Job) -> str:
+    """The cell kind that :func:`compare` and :func:`measured_means` group ``job`` in:
+    ``highway/taec`` for a train run, ``ablation/T20`` for an ablation run."""
+    return f"{job.scenario}/{job.method}" if job.kind == "train" else f"ablation/T{job.horizon}"
+
+
+def _measured_minutes(job: Job, results: Path) -> float | None:
+    """The finished ``job``'s training time in minutes (``timing.json``'s ``wall_time_s``,
+    summed over a resumed run's pieces), or None while it is not finished."""
+    timing = results / job.run_rel / "timing.json"
+    if not _done(job, results) or not timing.is_file():
+        return None
+    return float(json.loads(timing.read_text())["wall_time_s"]) / 60
+
+
+def measured_means(results: Path) -> dict[str, float]:
+    """Mean measured minutes of the finished runs in each :func:`_group`."""
+    runs: dict[str, list[float]] = {}
+    for j in jobs(campaign_params(results)):
+        if (m := _measured_minutes(j, results)) is not None:
+            runs.setdefault(_group(j), []).append(m)
+    return {k: sum(v) / len(v) for k, v in runs.items()}
+
+
+def _expected_minutes(job: Job, results: Path, means: dict[str, float]) -> float:
+    """The minutes to expect of ``job``: its group's measured mean (``means``, from
+    :func:`measured_means`) once a run of the group has finished, else the :func:`_minutes`
+    estimate. On campaign-c4 the estimate was 1.88x short for T = 1 (:func:`compare`), so
+    the --until guard, which used it alone, let such runs start too late."""
+    return means.get(_group(job), _minutes(job, results))
+
+
 def compare(results: Path) -> list[dict[str, object]]:
     """Estimate against measurement for every finished run in ``results``, grouped by
-    cell kind (``highway/taec``; ``ablation/T20``): runs, the :func:`_minutes` estimate
-    and the measured training time (``timing.json``'s ``wall_time_s``, summed over a
-    resumed run's pieces), both in minutes, and their ratio. Prints a table and returns
-    its rows; the last row, ``all``, sums them."""
+    :func:`_group`: runs, the :func:`_minutes` estimate and the measured training time
+    (:func:`_measured_minutes`), both in minutes, and their ratio. Prints a table and
+    returns its rows; the last row, ``all``, sums them."""
     groups: dict[str, list[float]] = {}
     for j in jobs(campaign_params(results)):
-        timing = results / j.run_rel / "timing.json"
-        if not _done(j, results) or not timing.is_file():
+        if (measured := _measured_minutes(j, results)) is None:
             continue
-        key = f"{j.scenario}/{j.method}" if j.kind == "train" else f"ablation/T{j.horizon}"
-        g = groups.setdefault(key, [0, 0.0, 0.0])
+        g = groups.setdefault(_group(j), [0, 0.0, 0.0])
         g[0] += 1
         g[1] += _minutes(j, results)
-        g[2] += float(json.loads(timing.read_text())["wall_time_s"]) / 60
+        g[2] += measured
     n, est, meas = (sum(g[i] for g in groups.values()) for i in range(3))
-    rows = [
-        {"group": k, "runs": int(g[0]), "estimate_min": g[1], "measured_min": g[2]}
+    rows: list[dict[str, object]] = [
+        {
+            "group": k,
+            "runs": int(g[0]),
+            "estimate_min": g[1],
+            "measured_min": g[2],
+            "ratio": g[2] / g[1] if g[1] else float("nan"),
+        }
         for k, g in [*groups.items(), ("all", [n, est, meas])]
     ]
     print(f"{'group':<26}{'runs':>5}{'estimate [min]':>16}{'measured [min]':>16}{'ratio':>7}")
     for r in rows:
-        ratio = r["measured_min"] / r["estimate_min"] if r["estimate_min"] else float("nan")
-        r["ratio"] = ratio
         print(
             f"{r['group']:<26}{r['runs']:>5}{r['estimate_min']:>16.0f}"
-            f"{r['measured_min']:>16.0f}{ratio:>7.2f}"
+            f"{r['measured_min']:>16.0f}{r['ratio']:>7.2f}"
         )
     return rows
 
@@ -461,7 +497,8 @@ def run(
     only: list[str] | None = None,
     by_cell: bool = False,
 ) -> None:
-    """Run the remaining jobs in order, ``workers`` at once, none past ``until`` (HH:MM);
+    """Run the remaining jobs in order, ``workers`` at once, none expected
+    (:func:`_expected_minutes`) to end past ``until`` (HH:MM);
     with ``scenarios``, measure the reference drivers first, beside the first jobs; with
     ``only``, just the jobs whose name contains one of them (``roundabout/taec``); with
     ``by_cell``, in :func:`cell_order`."""
@@ -478,9 +515,12 @@ def run(
     _write_params(p, results / "params.yaml")
     ledger = results / "jobs.csv"
 
+    means = measured_means(results)  # at launch: what this runner finishes is not counted
+
     def work(job: Job) -> None:
         start = dt.datetime.now()
-        if deadline and start + dt.timedelta(minutes=_minutes(job, results)) > deadline:
+        expected = dt.timedelta(minutes=_expected_minutes(job, results, means))
+        if deadline and start + expected > deadline:
             print(f"skip {job.name}: would not end before {until}", flush=True)
             return
         # the to-do list was fixed at launch: another runner on this root may have finished
