@@ -482,3 +482,33 @@ def test_until_skips_a_job_its_groups_measured_runs_say_would_end_too_late(
     _finish(results, t1[0], 3600.0)  # a measured T = 1 run took an hour
     c.run(root, results, 1, until, None, scenarios=False, only=[t1[2].name])
     assert ran == [t1[1].name]
+
+
+def test_prerequisites_bring_the_main_models_figures_to_the_report(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from taec.layout import DataLayout
+    from taec.report.build import stage_figures
+
+    c = _campaign()
+    p = c.campaign_params(tmp_path / "results")
+    root, results = tmp_path / "root", tmp_path / "results"
+    shared = DataLayout(root / "shared")
+    main = (p["vae"]["main_horizon"], p["vae"]["main_latent_dim"])
+    other = (main[0], next(z for z in p["ablation"]["latent_dims"] if z != main[1]))
+    built = [shared.raw_trajectories]
+    for t, z in (main, other):  # every stage output exists: nothing is built
+        built += [shared.library(t) / "skills.parquet", shared.library(t) / "metrics.json"]
+        built += [shared.vae_model(t, z), shared.vae(t, z) / "metrics.json"]
+        built += list(stage_figures(shared, t, z))
+    for f in built:
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_bytes(f.name.encode())
+    monkeypatch.setattr(c, "_stage", lambda *args: pytest.fail("built something"))
+
+    c._prerequisites(p, {other}, root, results)
+    assert not list(results.rglob("*.png"))  # not the main model: no figures
+
+    c._prerequisites(p, {main}, root, results)
+    for src in stage_figures(shared, *main):
+        assert (results / src.relative_to(shared.root)).read_bytes() == src.name.encode()

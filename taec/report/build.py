@@ -103,18 +103,23 @@ def _stage_metrics(data: Path, params: Params) -> tuple[pd.DataFrame, pd.DataFra
     return pd.DataFrame(vae_rows), pd.DataFrame(lib_rows), missing
 
 
-def _copy_stage_figures(data: Path, params: Params, figures: Path) -> list[str]:
-    """Copy Fig. 3 (library of the main horizon) and Fig. 9 (main VAE); return what is absent."""
-    t, z = params.vae.main_horizon, params.vae.main_latent_dim
-    layout = DataLayout(data)
-    lib, vae = layout.library(t), layout.vae(t, z)
-    wanted = {
+def stage_figures(layout: DataLayout, horizon: int, latent: int) -> dict[Path, str]:
+    """The stage figures the report shows, Fig. 3 (the library of ``horizon``) and Fig. 9
+    (the VAE ``horizon``, ``latent``): each source path under ``layout`` and its name in
+    the report's ``figures/``."""
+    lib, vae = layout.library(horizon), layout.vae(horizon, latent)
+    return {
         lib / "fig3a_paths.png": "fig3a_paths.png",
         lib / "fig3b_speed.png": "fig3b_speed.png",
         lib / "fig3c_occupancy.png": "fig3c_occupancy.png",
         vae / "fig9_latent.png": "fig9_latent.png",
         vae / "fig_reconstructions.png": "fig9_reconstructions.png",
     }
+
+
+def _copy_stage_figures(data: Path, params: Params, figures: Path) -> list[str]:
+    """Copy :func:`stage_figures` of the main (T, z) into ``figures``; return what is absent."""
+    wanted = stage_figures(DataLayout(data), params.vae.main_horizon, params.vae.main_latent_dim)
     absent = []
     for src, name in wanted.items():
         if src.is_file():

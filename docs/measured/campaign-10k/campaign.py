@@ -61,6 +61,7 @@ from pathlib import Path
 import yaml
 
 from taec.layout import DataLayout
+from taec.report.build import stage_figures
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[2]
@@ -341,7 +342,8 @@ def _stage(args: list[str], log: Path) -> None:
 
 def _prerequisites(p: dict, needed: set[tuple[int, int]], root: Path, results: Path) -> None:
     """Raw trajectories, the libraries and the VAEs the jobs need, in the data layout under
-    ``root/shared``; their ``metrics.json`` go to ``results`` for the report."""
+    ``root/shared``; their ``metrics.json`` go to ``results`` for the report, and so do
+    the main (T, z)'s figures (:func:`taec.report.build.stage_figures`: Fig. 3 and 9)."""
     shared, params = DataLayout(root / "shared"), _write_params(p, root / "params.yaml")
     log = root / "prerequisites.log"
 
@@ -358,6 +360,10 @@ def _prerequisites(p: dict, needed: set[tuple[int, int]], root: Path, results: P
         _keep(shared.vae(t, z) / "metrics.json", results / f"vae/T{t}_z{z}/metrics.json")
     for t in sorted({t for t, _ in needed}):
         _keep(shared.library(t) / "metrics.json", results / f"library/T{t}/metrics.json")
+    main = (p["vae"]["main_horizon"], p["vae"]["main_latent_dim"])
+    if main in needed:
+        for src in stage_figures(shared, *main):
+            _keep(src, results / src.relative_to(shared.root))
 
 
 def _scenarios(p: dict, root: Path, results: Path) -> None:
