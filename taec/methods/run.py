@@ -40,6 +40,7 @@ from tqdm import tqdm
 
 from taec.curves import CURVE_COLUMNS
 from taec.envs.scenarios import make_scenario
+from taec.malloc import keep_freed_memory
 from taec.methods.agents import Agent, make_agent, method_env
 from taec.methods.callbacks import EvalEveryIterations
 from taec.methods.checkpoint import (
@@ -293,6 +294,7 @@ def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult
 
 def _train(spec: RunSpec, params: Params, ws: _Workspace, progress: bool) -> RunResult:
     torch.set_num_threads(params.train.cpus_per_run)
+    keep_freed_memory()  # no page faults for each step's tensors (taec.malloc); same results
     device = _device(params)
     ckpt = ws.checkpoint
     fingerprint = run_fingerprint(spec, params)
