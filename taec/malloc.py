@@ -4,9 +4,9 @@ glibc's malloc serves a block above its mmap threshold (128 KiB at first, adapti
 32 MiB) with its own ``mmap`` and unmaps it on ``free``, and it trims the heap's free top
 beyond its trim threshold. A SAC gradient step allocates and frees tens of MiB of tensors
 (the float batch of 64 BEVs alone is 5 MiB), so every step touched fresh pages again: a
-1500-iteration highway TaEc-RL run took 6.9M minor page faults and spent 12 % of its time
-in the kernel. With the thresholds raised it took 0.12M and ran 14 % faster, with the same
-curve and metrics to the byte (README "Speed").
+1500-iteration highway TaEc-RL run took 1.4-6.9M minor page faults, and up to 12 % of its
+time went to the kernel. With the thresholds raised it took 0.12M and ran 6-14 % faster,
+with the same curve and metrics to the byte (``docs/measured/speed_10k/``).
 
 Why by hand: glibc exposes this only as ``mallopt`` (or the ``GLIBC_TUNABLES`` variable,
 which must be set before the process starts, so a stage or a Ray worker could not set it
