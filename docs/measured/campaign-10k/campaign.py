@@ -269,8 +269,9 @@ def measured_means(results: Path) -> dict[str, float]:
 def _expected_minutes(job: Job, results: Path, means: dict[str, float]) -> float:
     """The minutes to expect of ``job``: its group's measured mean (``means``, from
     :func:`measured_means`) once a run of the group has finished, else the :func:`_minutes`
-    estimate. On campaign-c4 the estimate was 1.88x short for T = 1 (:func:`compare`), so
-    the --until guard, which used it alone, let such runs start too late."""
+    estimate (a resumed run too: it errs long). On campaign-c4 the estimate was about 2x
+    short for T = 1 (:func:`compare`), so the --until guard, which used it alone, let such
+    runs start too late."""
     return means.get(_group(job), _minutes(job, results))
 
 
