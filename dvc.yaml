@@ -152,6 +152,7 @@ stages:
       - taec/recording
       - taec/executor.py
       - taec/storage.py
+      - taec/malloc.py
       - taec/curves.py
       - taec/vae/model.py   # the model only: a change to VAE figures must not rerun RL
       - taec/kinematics.py
@@ -209,6 +210,7 @@ stages:
       - taec/recording
       - taec/executor.py
       - taec/storage.py
+      - taec/malloc.py
       - taec/curves.py
       - taec/vae/model.py   # the model only: a change to VAE figures must not rerun RL
       - taec/kinematics.py

@@ -13,7 +13,18 @@ from tests.test_dvc_deps import _imported_modules, _module_file
 REPO = Path(__file__).resolve().parents[1]
 
 FLOORS = [
-    ("params", "io", "inputs", "figures", "layout", "kinematics", "curves", "executor", "storage"),
+    (
+        "params",
+        "io",
+        "inputs",
+        "figures",
+        "layout",
+        "kinematics",
+        "curves",
+        "executor",
+        "storage",
+        "malloc",
+    ),
     ("skills",),  # paper III-A
     ("vae",),  # III-B
     ("envs",),
