@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import functools
 
 __all__ = ["keep_freed_memory"]
 
@@ -27,6 +28,7 @@ TRIM_THRESHOLD_BYTES = 256 << 20
 TOP_PAD_BYTES = 64 << 20
 
 
+@functools.cache  # once a process: find_library runs ldconfig, and the setting holds
 def keep_freed_memory() -> bool:
     """Raise glibc's mmap threshold to 32 MiB, its trim threshold to 256 MiB and its top
     pad to 64 MiB for this process. Returns True when glibc took all three, False where
