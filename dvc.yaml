@@ -136,7 +136,52 @@ stages:
       - data/scenarios/${item.name}/summary.json:
           persist: true
 
-  # RL: one cell per scenario x method; its seeds run in parallel through Ray.
+  # Every out-of-date run of every train and ablation cell, at once (train.workers, or
+  # the cores; a Ray cluster's CPUs under RAY_ADDRESS). Each cell depends on its manifest
+  # (data/grid/<stage>.json: its runs' keys), which changes only when one of its runs is
+  # trained again; the cells then collect the results (taec/grid.py). Its deps and params
+  # are those of the train and ablation stages together.
+  grid:
+    cmd: python stages/grid.py
+    deps:
+      - data/vae
+      - stages/grid.py
+      - stages/train.py
+      - stages/ablation.py
+      - taec/grid.py
+      - taec/plan.py
+      - taec/rates.csv
+      - taec/methods
+      - taec/envs
+      - taec/recording
+      - taec/executor.py
+      - taec/storage.py
+      - taec/malloc.py
+      - taec/curves.py
+      - taec/provenance.py
+      - taec/vae/model.py
+      - taec/kinematics.py
+      - taec/io.py
+      - taec/layout.py
+      - taec/inputs.py
+      - taec/figures.py
+    params:
+      - seed
+      - vehicle
+      - scenarios
+      - reward
+      - bev
+      - methods
+      - vae.main_horizon
+      - vae.main_latent_dim
+      - train
+      - ablation
+      - recording
+    outs:
+      - data/grid:
+          persist: true
+
+  # RL: one cell per scenario x method; it collects its seeds from the grid stage.
   # Every method depends on the main VAE (a DVC matrix cannot vary deps by method);
   # the baselines only read its horizon.
   train:
@@ -145,15 +190,18 @@ stages:
       method: ${methods.names}
     cmd: python stages/train.py --scenario ${item.scenario} --method ${item.method}
     deps:
+      - data/grid/train@${item.scenario}-${item.method}.json
       - data/vae/T${vae.main_horizon}_z${vae.main_latent_dim}/model.pt
       - stages/train.py
       - taec/methods
       - taec/envs
       - taec/recording
+      - taec/grid.py
       - taec/executor.py
       - taec/storage.py
       - taec/malloc.py
       - taec/curves.py
+      - taec/provenance.py
       - taec/vae/model.py   # the model only: a change to VAE figures must not rerun RL
       - taec/kinematics.py
       - taec/io.py
@@ -203,15 +251,18 @@ stages:
       latent: ${ablation.latent_dims}
     cmd: python stages/ablation.py --horizon ${item.horizon} --latent ${item.latent}
     deps:
+      - data/grid/ablation@${item.horizon}-${item.latent}.json
       - data/vae/T${item.horizon}_z${item.latent}/model.pt
       - stages/ablation.py
       - taec/methods
       - taec/envs
       - taec/recording
+      - taec/grid.py
       - taec/executor.py
       - taec/storage.py
       - taec/malloc.py
       - taec/curves.py
+      - taec/provenance.py
       - taec/vae/model.py   # the model only: a change to VAE figures must not rerun RL
       - taec/kinematics.py
       - taec/io.py
@@ -256,6 +307,7 @@ stages:
       - stages/aggregate.py
       - taec/report
       - taec/curves.py
+      - taec/provenance.py
       - taec/methods       # the method registry: labels and colours
       - taec/envs
       - taec/recording

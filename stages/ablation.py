@@ -2,18 +2,21 @@
 
 Runs on ``ablation.scenario`` (highway) for every ``ablation.seeds`` and writes
 ``data/ablation/T{T}_z{z}/seed{k}/`` (the layout of a ``train`` run) and
-``data/summary/ablation/T{T}_z{z}/`` (mean/std metrics, seed-mean curve, PNG).
+``data/summary/ablation/T{T}_z{z}/`` (mean/std metrics, seed-mean curve, PNG), collecting
+the runs the ``grid`` stage trained (``data/grid/ablation@T-z.json``).
 """
 
 from __future__ import annotations
 
 import os
 import sys
+from pathlib import Path
 
 from taec.executor import ClusterUnreachable
+from taec.grid import ablation_cell, cell_digest
 from taec.inputs import InputError, check_zip_input, exit_on_input_error
 from taec.layout import DataLayout, stage_parser
-from taec.methods.experiment import Cell, run_cell
+from taec.methods.experiment import run_cell
 from taec.params import load_params_or_exit
 
 
@@ -22,6 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = stage_parser(__doc__)
     ap.add_argument("--horizon", type=int, required=True, help="skill horizon T [steps]")
     ap.add_argument("--latent", type=int, required=True, help="latent size")
+    ap.add_argument("--dvc-yaml", type=Path, default=Path("dvc.yaml"), help="for the run keys")
     args = ap.parse_args(argv)
     params = load_params_or_exit(args.params)
     ab, t, z = params.ablation, args.horizon, args.latent
@@ -33,18 +37,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     layout = DataLayout(args.data)
-    cell = Cell(
-        scenario=ab.scenario,
-        method="taec",
-        seeds=tuple(ab.seeds),
-        iterations=ab.iterations,
-        run_dir=layout.ablation(t, z),
-        summary_dir=layout.ablation_summary(t, z),
-        checkpoint_root=layout.ablation_checkpoints(t, z),
-        storage_key=layout.ablation_checkpoints(t, z).relative_to(layout.root).as_posix(),
-        vae_path=layout.vae_model(t, z),
-        label=f"ablation {ab.scenario} taec T{t}_z{z}",
-    )
+    item = {"horizon": t, "latent": z}
+    digest = cell_digest(args.dvc_yaml, "ablation", item, params.model_dump(mode="json"))
+    cell = ablation_cell(params, layout, t, z, digest)
     try:
         check_zip_input(layout.vae_model(t, z), f"dvc repro vae@{t}-{z}")
     except InputError as e:

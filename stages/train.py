@@ -1,10 +1,11 @@
 """DVC stage ``train@SCENARIO-METHOD``: one method on one scenario, every seed.
 
-Writes ``data/runs/SCENARIO/METHOD/seed{k}/`` (``curve.csv``, ``metrics.json``,
-``timing.json``, ``model.zip``) and ``data/summary/train/SCENARIO/METHOD/``
-(``metrics.json``: mean/std over seeds; ``curve.csv``: the seed-mean curve, a dvc plot;
-``curve.png``). Seeds run in parallel through Ray (``train.executor``); ``RAY_ADDRESS``
-names a cluster to join instead of a local one. A killed run resumes from
+Collects the runs the ``grid`` stage trained (``data/grid/train@SCENARIO-METHOD.json``
+names them) and trains any it lacks. Writes ``data/runs/SCENARIO/METHOD/seed{k}/``
+(``curve.csv``, ``metrics.json``, ``timing.json``, ``model.zip``) and
+``data/summary/train/SCENARIO/METHOD/`` (``metrics.json``: mean/std over seeds;
+``curve.csv``: the seed-mean curve, a dvc plot; ``curve.png``). Seeds run in parallel
+(``train.executor``); ``RAY_ADDRESS`` names a Ray cluster to join instead. A killed run resumes from
 ``data/checkpoints/train/SCENARIO/METHOD/seed{k}/``.
 """
 
@@ -12,12 +13,13 @@ from __future__ import annotations
 
 import os
 import sys
+from pathlib import Path
 
 from taec.executor import ClusterUnreachable
+from taec.grid import cell_digest, train_cell
 from taec.inputs import InputError, check_zip_input, exit_on_input_error
 from taec.layout import DataLayout, stage_parser
-from taec.methods.experiment import Cell, run_cell
-from taec.methods.registry import method_spec
+from taec.methods.experiment import run_cell
 from taec.params import load_params_or_exit
 
 
@@ -26,6 +28,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = stage_parser(__doc__)
     ap.add_argument("--scenario", required=True)
     ap.add_argument("--method", required=True)
+    ap.add_argument("--dvc-yaml", type=Path, default=Path("dvc.yaml"), help="for the run keys")
     args = ap.parse_args(argv)
     params = load_params_or_exit(args.params)
     if args.scenario not in params.scenarios.names:
@@ -43,17 +46,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     layout, s, m = DataLayout(args.data), args.scenario, args.method
     t, z = params.vae.main_horizon, params.vae.main_latent_dim
-    cell = Cell(
-        scenario=s,
-        method=m,
-        seeds=tuple(params.train.seeds),
-        iterations=params.train.iterations,
-        run_dir=layout.runs(s, m),
-        summary_dir=layout.train_summary(s, m),
-        checkpoint_root=layout.train_checkpoints(s, m),
-        storage_key=layout.train_checkpoints(s, m).relative_to(layout.root).as_posix(),
-        vae_path=layout.vae_model(t, z) if method_spec(m).needs_vae else None,
-    )
+    item = {"scenario": s, "method": m}
+    digest = cell_digest(args.dvc_yaml, "train", item, params.model_dump(mode="json"))
+    cell = train_cell(params, layout, s, m, digest)
     if cell.vae_path is not None:
         try:
             check_zip_input(cell.vae_path, f"dvc repro vae@{t}-{z}")

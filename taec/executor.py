@@ -91,11 +91,16 @@ def run_jobs(
     address: str = "local",
     on_result: Callable[[R], None] | None = None,
     max_retries: int = 0,
+    workers: int | None = None,
+    on_start: Callable[[J], None] | None = None,
 ) -> list[R]:
     """``[fn(job, *args) for job in jobs]``, run by ``executor``; results in job order.
 
     ``on_result`` is called with each result as soon as it is back (in completion
-    order), e.g. to log progress. A job whose process dies is run again up to
+    order), e.g. to log progress; ``on_start`` with each job as its process starts
+    (``local`` and ``sequential``; Ray schedules tasks out of sight). ``workers``: jobs
+    at once under ``local`` (None: the cores divided by ``cpus_per_job``); under Ray the
+    cluster's CPUs set it. A job whose process dies is run again up to
     ``max_retries`` times (module docstring). Raises, once the other jobs are done, the
     first failed job's exception (:class:`JobCrashed` when its retries ran out), and
     :class:`ClusterUnreachable` at once for a named ``address`` where nothing answers.
@@ -103,18 +108,28 @@ def run_jobs(
     if executor == "sequential":
         out = []
         for job in jobs:
+            if on_start is not None:
+                on_start(job)
             out.append(fn(job, *args))
             if on_result is not None:
                 on_result(out[-1])
         return out
     if executor == "local":
-        return _run_local(fn, jobs, args, cpus_per_job, on_result, max_retries)
+        return _run_local(fn, jobs, args, cpus_per_job, on_result, max_retries, workers, on_start)
     return _run_ray(fn, jobs, args, cpus_per_job, address, on_result, max_retries)
 
 
-def _in_own_process(fn: Callable[..., R], job: J, args: tuple[Any, ...], max_retries: int) -> R:
+def _in_own_process(
+    fn: Callable[..., R],
+    job: J,
+    args: tuple[Any, ...],
+    max_retries: int,
+    on_start: Callable[[J], None] | None = None,
+) -> R:
     """``fn(job, *args)`` in a fresh spawned process, started again if the process dies
     (a pool of one per attempt: a dead worker breaks only its own pool)."""
+    if on_start is not None:
+        on_start(job)
     ctx = multiprocessing.get_context("spawn")  # no fork of a process holding torch threads
     died: BrokenProcessPool | None = None
     for attempt in range(max_retries + 1):
@@ -135,16 +150,20 @@ def _run_local(
     cpus_per_job: int,
     on_result: Callable[[R], None] | None,
     max_retries: int,
+    workers: int | None = None,
+    on_start: Callable[[J], None] | None = None,
 ) -> list[R]:
     """The jobs in parallel on this machine: one fresh spawned process per job (as Ray's
-    ``max_calls=1``: highway-env keeps process-wide state per scenario), as many at once
-    as the cores hold ``cpus_per_job`` each. Threads here only wait on those processes."""
-    workers = max(1, min(len(jobs), (os.cpu_count() or 1) // cpus_per_job))
+    ``max_calls=1``: highway-env keeps process-wide state per scenario), ``workers`` at
+    once, by default as many as the cores hold ``cpus_per_job`` each. Threads here only
+    wait on those processes."""
+    capacity = workers if workers is not None else (os.cpu_count() or 1) // cpus_per_job
+    workers = max(1, min(len(jobs), capacity))
     results: list[Any] = [None] * len(jobs)
     errors: list[BaseException] = []
     with ThreadPoolExecutor(workers) as pool:
         futures: dict[Future[R], int] = {
-            pool.submit(_in_own_process, fn, job, args, max_retries): i
+            pool.submit(_in_own_process, fn, job, args, max_retries, on_start): i
             for i, job in enumerate(jobs)
         }
         for future in as_completed(futures):

@@ -678,6 +678,10 @@ class TrainParams(_FloatsAccepted):
     one after another in the stage's process."""
     cpus_per_run: int = Field(1, ge=1)
     """CPU cores (Ray resources and torch threads) per run."""
+    workers: int | None = Field(None, ge=1)
+    """Runs at once on this machine under the ``local`` executor (the ``grid`` stage runs
+    every out-of-date run of every cell at once, up to this); null: the cores divided by
+    ``cpus_per_run``. Under Ray the cluster's CPUs set the capacity instead."""
     storage: str | None = None
     """Where runs keep their checkpoints and recordings so that any node can reach them:
     a URI that ``pyarrow.fs`` opens (``file:///shared/taec``, ``s3://bucket/prefix``),

@@ -1,0 +1,137 @@
+"""The grid stage (issue 44 §4): every out-of-date run of every cell at once, the cells
+collecting them with the bytes a run of their own writes, and only changed runs trained."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import torch
+
+from taec.curves import CLOCK_COLUMNS
+from taec.grid import cell_digest, grid_cells, grid_runs, run_grid
+from taec.layout import DataLayout
+from taec.methods.experiment import run_cell
+from taec.params import Params
+from taec.vae.model import SkillVAE, VaeConfig
+from tests.helpers import REPO, tiny_dict
+
+DVC_YAML = REPO / "dvc.yaml"
+
+
+def _params(**changes: object) -> Params:
+    """Two train cells (roundabout TaEc-RL and SAC-constant) and one ablation cell."""
+    d = tiny_dict()
+    d["train"].update(executor="local", workers=2)
+    d["recording"]["train_every_episodes"] = 0
+    for dotted, value in changes.items():
+        node = d
+        *parents, leaf = dotted.split("__")
+        for k in parents:
+            node = node[k]
+        node[leaf] = value
+    return Params.model_validate(d)
+
+
+def _vaes(params: Params, root: Path) -> DataLayout:
+    layout = DataLayout(root)
+    for t, z in {
+        (10, 5),
+        *((t, z) for t in params.ablation.horizons for z in params.ablation.latent_dims),
+    }:
+        torch.manual_seed(0)
+        path = layout.vae_model(t, z)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        SkillVAE(VaeConfig.from_params(params, t, z)).save(path)
+    return layout
+
+
+def test_cell_digest_follows_code_and_recording_but_not_another_learner() -> None:
+    p = _params().model_dump(mode="json")
+    item = {"scenario": "roundabout", "method": "sac_constant"}
+    base = cell_digest(DVC_YAML, "train", item, p)
+    other = json.loads(json.dumps(p))
+    other["methods"]["ppo"]["lr"] = 0.001  # PPO's: SAC-constant does not read it
+    assert cell_digest(DVC_YAML, "train", item, other) == base
+    other["recording"]["train_every_episodes"] = 7  # its recordings change
+    assert cell_digest(DVC_YAML, "train", item, other) != base
+    assert cell_digest(DVC_YAML, "train", {**item, "method": "taec"}, p) == base  # code alike
+
+
+def test_cell_digest_changes_with_a_code_dep(tmp_path: Path) -> None:
+    (tmp_path / "taec").mkdir()
+    (tmp_path / "taec/a.py").write_text("x = 1\n")
+    (tmp_path / "dvc.yaml").write_text(
+        "stages:\n  train:\n    cmd: x\n    deps:\n      - data/vae/T${vae.main_horizon}.pt\n"
+        "      - taec\n"
+    )
+    p = _params().model_dump(mode="json")
+    item = {"scenario": "s", "method": "m"}
+    before = cell_digest(tmp_path / "dvc.yaml", "train", item, p)
+    (tmp_path / "taec/a.py").write_text("x = 2\n")
+    assert cell_digest(tmp_path / "dvc.yaml", "train", item, p) != before
+
+
+@pytest.mark.slow
+def test_grid_runs_every_cell_at_once_and_cells_collect_the_same_bytes(tmp_path: Path) -> None:
+    params = _params()
+    grid_root, alone_root = tmp_path / "grid", tmp_path / "alone"
+    layout = _vaes(params, grid_root)
+    shutil.copytree(grid_root / "vae", alone_root / "vae")
+    alone = DataLayout(alone_root)
+
+    cells = grid_cells(params, layout, DVC_YAML)
+    assert [c.stage for c in cells] == [
+        "train@roundabout-taec",
+        "train@roundabout-sac_constant",
+        "ablation@10-2",
+    ]
+    assert {r.state for r in grid_runs(cells, params, layout)} == {"todo"}
+    trained = run_grid(params, layout, DVC_YAML)
+    assert len(trained) == 3
+    # two workers: runs of different cells were in flight together
+    spans = [json.loads(r.files["timing.json"]) for r in trained]  # type: ignore[arg-type]
+    starts = sorted(s["started_unix_s"] for s in spans)
+    assert starts[1] < min(s["finished_unix_s"] for s in spans)
+    assert {r.state for r in grid_runs(cells, params, layout)} == {"finished"}
+    for gc in cells:
+        manifest = json.loads(gc.manifest(layout).read_text())
+        assert manifest["stage"] == gc.stage and set(manifest["runs"]) == {"seed0"}
+        run_cell(gc.cell, params)  # collects: no process, no training
+    assert {r.state for r in grid_runs(cells, params, layout)} == {"done"}
+    assert run_grid(params, layout, DVC_YAML) == []  # nothing left to train
+
+    # the same cells, each training its own run one at a time
+    one = _params(train__executor="sequential")
+    for gc in grid_cells(one, alone, DVC_YAML):
+        run_cell(gc.cell, one)
+    for gc, ref in zip(cells, grid_cells(one, alone, DVC_YAML), strict=True):
+        a, b = gc.cell.run_dir / "seed0", ref.cell.run_dir / "seed0"
+        names = sorted(p.relative_to(a).as_posix() for p in a.rglob("*") if p.is_file())
+        assert names == sorted(p.relative_to(b).as_posix() for p in b.rglob("*") if p.is_file())
+        for name in names:
+            if name == "curve.csv":  # equal but for the clocks
+                ca, cb = (pd.read_csv(d / name).drop(columns=list(CLOCK_COLUMNS)) for d in (a, b))
+                pd.testing.assert_frame_equal(ca, cb)
+            elif name.endswith("index.parquet"):  # equal but for the .rrd sizes (below)
+                ia, ib = (pd.read_parquet(d / name).drop(columns="rrd_bytes") for d in (a, b))
+                pd.testing.assert_frame_equal(ia, ib)
+            elif name != "timing.json" and not name.endswith((".rrd", ".rbl")):
+                # timing.json: wall and CPU time, start and end; .rrd, .rbl: Rerun's row ids
+                # differ between any two writes (tests/test_recording.py), its values not
+                assert (a / name).read_bytes() == (b / name).read_bytes(), (gc.stage, name)
+
+    # a change only SAC-constant reads trains SAC-constant alone; one nothing reads, none
+    changed = _params(methods__overrides={"taec": {}, "sac_constant": {"gamma": 0.8}})
+    todo = [
+        r.name
+        for r in grid_runs(grid_cells(changed, layout, DVC_YAML), changed, layout)
+        if r.state == "todo"
+    ]
+    assert todo == ["train/roundabout/sac_constant/seed0"]
+    unread = _params(methods__ppo__lr=0.001)
+    states = {r.state for r in grid_runs(grid_cells(unread, layout, DVC_YAML), unread, layout)}
+    assert states == {"done"}
