@@ -3,8 +3,13 @@ collecting them with the bytes a run of their own writes, and only changed runs 
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import shutil
+import signal
+import subprocess
+from collections.abc import Iterator
 from pathlib import Path
 
 import pandas as pd
@@ -18,6 +23,7 @@ from taec.methods.experiment import run_cell
 from taec.params import Params
 from taec.vae.model import SkillVAE, VaeConfig
 from tests.helpers import REPO, tiny_dict
+from tests.test_cluster import RAY, _free_port, _wait_for_cpus
 
 DVC_YAML = REPO / "dvc.yaml"
 
@@ -135,3 +141,74 @@ def test_grid_runs_every_cell_at_once_and_cells_collect_the_same_bytes(tmp_path:
     unread = _params(methods__ppo__lr=0.001)
     states = {r.state for r in grid_runs(grid_cells(unread, layout, DVC_YAML), unread, layout)}
     assert states == {"done"}
+
+
+def _most_at_once(spans: list[tuple[float, float]]) -> int:
+    """The most intervals ``(start, end)`` that hold one moment in common."""
+    events = sorted([(s, 1) for s, _ in spans] + [(e, -1) for _, e in spans])
+    most = now = 0
+    for _, step in events:
+        now += step
+        most = max(most, now)
+    return most
+
+
+@pytest.fixture
+def four_cpus(ray_token: str) -> Iterator[str]:
+    """A two-node Ray cluster on the loopback address, 2 CPUs each; yields its address."""
+    port = _free_port()
+    address = f"127.0.0.1:{port}"
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    env.pop("RAY_ADDRESS", None)
+    common = ["--block", "--disable-usage-stats", "--node-ip-address=127.0.0.1", "--num-cpus=2"]
+    head = [RAY, "start", "--head", f"--port={port}", "--include-dashboard=false", *common]
+    nodes = [head, [RAY, "start", f"--address={address}", *common]]
+    procs = []
+    try:
+        for cmd in nodes:
+            procs.append(
+                subprocess.Popen(
+                    cmd,
+                    env=env,
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                    start_new_session=True,
+                )
+            )
+            if cmd is head:
+                _wait_for_cpus(address, 2)
+        _wait_for_cpus(address, 4)
+        yield address
+    finally:
+        for proc in reversed(procs):
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGTERM)
+        for proc in reversed(procs):
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+
+
+@pytest.mark.slow
+def test_on_a_four_cpu_cluster_four_runs_are_in_flight_at_once(
+    four_cpus: str, tmp_path: Path
+) -> None:
+    params = _params(
+        train__seeds=[0, 1],
+        train__executor="ray",
+        train__storage=f"file://{tmp_path / 'store'}",
+        ablation__horizons=[10],
+        ablation__latent_dims=[5],
+        ablation__seeds=[0],
+    )
+    layout = _vaes(params, tmp_path / "data")
+    trained = run_grid(params, layout, DVC_YAML, address=four_cpus)
+    assert len(trained) == 5  # 2 cells x 2 seeds, and the ablation's seed
+    spans = [json.loads(r.files["timing.json"]) for r in trained]  # type: ignore[arg-type]
+    assert _most_at_once([(s["started_unix_s"], s["finished_unix_s"]) for s in spans]) == 4
+    for gc in grid_cells(params, layout, DVC_YAML):  # the cells collect through storage
+        run_cell(gc.cell, params, address=four_cpus)
+    assert {r.state for r in grid_runs(grid_cells(params, layout, DVC_YAML), params, layout)} == {
+        "done"
+    }
