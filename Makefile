@@ -1,6 +1,9 @@
 # The two front-door commands (see README):
-#   make repro   set up the environment and run the whole pipeline (dvc repro)
-#   make test    set up the same environment and run the test suite
+#   make repro                  set up the environment and run the whole pipeline on
+#                               params.yaml (dvc repro), after printing its plan
+#   make repro PROFILE=quick    the same for profiles/quick.yaml, as the DVC experiment
+#                               "quick" (dvc exp run -n quick -S ...; also smoke, authors)
+#   make test                   set up the same environment and run the test suite
 # Both create or reuse $(VENV): torch 2.13.0 (CPU build) first, then taec[dev].
 
 PYTHON ?= python3
@@ -21,9 +24,23 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m taec.report.offline template --configure
 	@touch $(STAMP)
 
+PROFILE ?=
+DVCPATH := PATH="$(abspath $(BIN)):$$PATH"
+
+# Validate, print the plan, run. A profile run leaves its params.yaml and dvc.lock in the
+# workspace (dvc exp run does); the plain target first puts params.yaml's back
+# (taec.profiles restore: nothing to do unless a profile ran last).
 repro: setup
+ifeq ($(strip $(PROFILE)),)
+	$(DVCPATH) $(BIN)/python -m taec.profiles restore
 	$(BIN)/python -m taec.params params.yaml
-	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/dvc repro
+	$(DVCPATH) $(BIN)/python -m taec.plan
+	$(DVCPATH) $(BIN)/dvc repro
+else
+	$(BIN)/python -m taec.profiles check $(PROFILE)
+	$(DVCPATH) $(BIN)/python -m taec.plan --profile $(PROFILE)
+	$(DVCPATH) $(BIN)/python -m taec.profiles run $(PROFILE) --dvc $(abspath $(BIN))/dvc
+endif
 
 test: setup   # one worker per core; a module (and its module-scoped fixtures) stays on one worker
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python -m pytest -n auto --dist loadscope

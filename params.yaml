@@ -1,4 +1,11 @@
-# taec parameters: the paper protocol. Every stage validates this file at start.
+# taec parameters: the protocol of the published results, campaign-c4's
+# (docs/measured/campaign-c4/params.yaml; tests/test_drift.py keeps the two equal). It is
+# the authors' code (REFERENCE §2b) except where a comment gives the reason: one SAC update
+# per decision from one env, 10k iterations, the authors' 10 m/s top speed. Profiles change
+# a few keys and run as DVC experiments (`make repro PROFILE=NAME`, profiles/*.yaml):
+# authors (their code's budgets: 100k iterations, 20 envs, 1 update per 50 decisions),
+# quick (the whole pipeline in under an hour) and smoke (what CI runs).
+# Every stage validates this file at start.
 # Units: metres, seconds, radians, m/s, unless a key ends in _deg.
 seed: 0
 
@@ -7,7 +14,9 @@ vehicle:
   length_m: 5.0          # wheelbase l_f + l_r = Vehicle.LENGTH [m]
   cg_to_rear_m: 2.5      # l_r = LENGTH / 2 [m]
   speed_min_mps: 0.0     # speed_range[0]: no reversing [m/s]
-  speed_max_mps: 15.0    # speed_range[1] [m/s]
+  # speed_range[1] [m/s]: the authors' decoder clamp and bicycle (REFERENCE §2b); at 15
+  # TaEc-RL raced into the roundabout's ring (docs/measured/protocol_probe/)
+  speed_max_mps: 10.0
   accel_max_mps2: 5.0    # acceleration_range (-5, 5) [m/s^2]
   steer_max_rad: 0.7853981633974483  # steering_range ±pi/4 [rad]
   lat_accel_max_mps2: 6.0  # v^2 kappa limit for skills; the kinematic model has none [m/s^2]
@@ -25,9 +34,9 @@ lattice:
 # Cubic speed profiles: v(0)=v0, v'(0)=a0, v(T_h)=v_end, v'(T_h)=0.
 speed_profile:
   horizon_s: 4.0                                   # T_h [s] = 40 steps
-  v0_mps: {min: 0.0, max: 15.0, count: 7}          # 2.5 m/s steps
+  v0_mps: {min: 0.0, max: 10.0, count: 5}          # 2.5 m/s steps up to the top speed
   a0_mps2: {min: -5.0, max: 5.0, count: 5}
-  v_end_mps: {min: 0.0, max: 15.0, count: 7}
+  v_end_mps: {min: 0.0, max: 10.0, count: 5}       # as v0: 2.5 m/s steps to the top speed
   # Skill diversity (issue 14, docs/measured/diversity): cubics that settle at 1, 2 or 4 s,
   # and constant-acceleration ramps (a documented deviation from the paper's cubics:
   # hard braking / accelerating for a whole second). null / null: the paper's one cubic.
@@ -51,7 +60,7 @@ library:
 # feasible 1-skill manoeuvres (steering linear in time, constant acceleration, within the
 # vehicle limits above) their skills reach, in metrics.json and fig_diversity.png.
 diversity:
-  v0_mps: [2.0, 5.0, 8.0, 12.0]  # initial speeds of the reference sets [m/s]
+  v0_mps: [2.0, 5.0, 8.0]  # initial speeds of the reference sets [m/s], within the top speed
   steer_grid: 61         # steering values at the start and at the end, each
   accel_grid: 41         # constant accelerations in [-accel_max, accel_max]
   decoder_samples: 100000  # uniform latents over the RL box per v0 (vae stage)
@@ -141,18 +150,33 @@ methods:
   latent_box: 1.0
   encoder: lean          # lean: BevSpeedExtractor (3 convs); nature: SB3 default NatureCNN
   features_dim: 128      # lean encoder output
-  # The authors' code (REFERENCE §2b): 20 envs, 100 updates at batch 64 after every 5000
-  # decisions (1 gradient step per 50 decisions), gamma 0.99 per 0.1-s step compounded
+  # As the authors' code (REFERENCE §2b): batch 64, gamma 0.99 per 0.1-s step compounded
   # over a decision's steps (0.904 per 1-s skill), alpha fixed at 0.2, no random warm-up.
-  # The paper's text says alpha is auto-tuned: `ent_coef: auto` gives that. The campaign
-  # on a 2-core machine uses one update per decision (docs/measured/campaign-10k).
+  # The paper's text says alpha is auto-tuned: `ent_coef: auto` gives that. Unlike it, one
+  # update per decision from one env (train_freq, gradient_steps; train.n_envs): theirs,
+  # 100 updates after every 5000 decisions from 20 envs, is profiles/authors.yaml.
   # encoder_loss critic: the TD loss trains the shared BEV encoder (SAC-AE, DrQ); with
   # actor (SB3's shared mode) most highway policies played one skill whatever the state
   # (docs/measured/space_probe/).
-  sac: {lr: 0.0003, gamma_step: 0.99, gamma: null, tau: 0.005, batch_size: 64,
-        buffer_size: 100000, learning_starts: 0, train_freq: 250, gradient_steps: 100,
-        ent_coef: 0.2, initial_ent_coef: 0.2, target_entropy: auto, encoder_loss: critic,
-        lr_final: null, lr_decay_start: 5000, lr_decay_end: 10000}  # null: lr throughout
+  sac:
+    lr: 0.0003
+    gamma_step: 0.99
+    gamma: null
+    tau: 0.005
+    batch_size: 64
+    buffer_size: 100000
+    learning_starts: 0
+    # One update per decision: the authors' 1 per 50 decisions from 20 envs needs 5M
+    # simulator steps per 10k-iteration run (REFERENCE §2b), weeks of this machine a grid
+    train_freq: 1
+    gradient_steps: 1
+    ent_coef: 0.2
+    initial_ent_coef: 0.2
+    target_entropy: auto
+    encoder_loss: critic
+    lr_final: null       # null: lr throughout
+    lr_decay_start: 5000
+    lr_decay_end: 10000
   ppo: {lr: 0.0003, gamma_step: 0.99, gamma: null, n_steps: 2048, batch_size: 64, n_epochs: 10}
   # Per-method changes to sac / ppo (their keys), one entry per method: DVC tracks
   # methods.overrides.<method> per train cell, so an override reruns that method only:
@@ -162,14 +186,15 @@ methods:
 # RL runs: budgets in gradient steps, evaluation on fixed seeds disjoint from training.
 train:
   seeds: [0, 1, 2]       # real, distinct seeds (training episodes draw from them)
-  iterations: 100000     # gradient steps per run; long enough for SAC and PPO to plateau
+  iterations: 10000      # gradient steps per run, the paper's figures' (authors' code: 100k)
   eval_every: 1000       # paper: evaluation every 1000 iterations
   eval_episodes: 20      # authors: 20
-  n_envs: 20             # parallel training envs per run (authors: 20)
-  checkpoint_every: 5000 # model + replay buffer + RNG + curve; a killed run resumes here
+  n_envs: 1              # training envs per run (authors: 20); one, for one update per decision
+  checkpoint_every: 1000 # model + replay buffer + RNG + curve; a killed run resumes here
   executor: local        # local: the seeds of a cell in parallel, spawned processes, no ports
                          # (ray: Ray tasks; a set RAY_ADDRESS always runs on that cluster)
   cpus_per_run: 1        # cores (Ray resources, torch threads) per seed
+  workers: null          # runs at once on this machine (grid stage); null: the cores / cpus_per_run
   max_retries: 2         # a seed whose process dies starts again from its checkpoint
   storage: null          # a URI every node reaches (file:///shared/x, s3://b/p); null: data/
   device: auto           # auto: CUDA when present
@@ -181,20 +206,23 @@ ablation:
   horizons: [1, 10, 20]
   latent_dims: [2, 3, 5, 10]  # the paper's {2, 5, 10} and the authors' final 3
   seeds: [0, 1, 2]
-  iterations: 100000
+  iterations: 10000      # as train.iterations
 
 # Rollout recordings: data/runs/S/M/seed{k}/recordings/ (index.parquet, *.mcap, *.rrd).
 recording:
   enabled: true
   formats: [mcap, rrd]   # mcap: Foxglove; rrd: the Rerun viewer
-  train_every_episodes: 1  # every k-th training episode, lightweight (no BEV); 0: none
+  # every k-th training episode, lightweight (no BEV); 0: none. Evaluation episodes are all
+  # recorded: campaign-c4's 81 runs wrote 3.7 GB at 20
+  train_every_episodes: 20
   bev_every_steps: 1     # evaluation episodes carry the BEV every k steps
   scene_radius_m: 150.0  # other vehicles recorded within this distance of the ego [m]
 
 # The aggregate stage (data/report/): tables at these budgets, mean ± std over seeds.
 report:
-  iteration_budgets: [2500, 5000, 10000, 20000]   # gradient steps; "final" is added
-  wall_time_budgets_s: [3600, 14400, 43200, 86400] # 1 h, 4 h, 12 h, 24 h [s]
-  env_step_budgets: [100000, 1000000, 5000000]      # simulator steps (0.1 s each)
+  # Budgets that 10k-iteration runs reach (a run took 8-110 min in campaign-c4)
+  iteration_budgets: [2500, 5000, 10000]       # gradient steps; "final" is added
+  wall_time_budgets_s: [300, 600, 1200]        # 5, 10, 20 min [s]
+  env_step_budgets: [10000, 50000, 100000]     # simulator steps (0.1 s each)
   success_thresholds: [0.6, 0.9]  # iterations to the first seed-mean success >= each
   final_window: 3                 # "final": mean of each seed's last 3 evaluations

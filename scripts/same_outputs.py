@@ -29,8 +29,18 @@ sys.path.insert(0, str(REPO))
 
 from tests.helpers import smoke_tree  # noqa: E402
 
-CLOCK_KEYS = ("wall_time_s", "train_seconds", "iterations_per_s", "env_steps_per_s", "seconds")
+CLOCK_KEYS = (
+    "wall_time_s",
+    "cpu_time_s",
+    "train_seconds",
+    "iterations_per_s",
+    "env_steps_per_s",
+    "seconds",
+)
 """Fields that measure the clock, not the computation; dropped before comparing."""
+PROVENANCE_KEYS = ("provenance",)
+"""Fields that name the code and machine (a run's commit differs between the two trees);
+dropped before comparing."""
 COMPARED = ("*.json", "*.csv", "*.md")
 
 
@@ -39,7 +49,7 @@ def _strip(x: Any, rename: dict[str, str]) -> Any:
     if isinstance(x, dict):
         out = {}
         for k, v in x.items():
-            if any(c in k for c in CLOCK_KEYS):
+            if any(c in k for c in CLOCK_KEYS) or k in PROVENANCE_KEYS:
                 continue
             for old, new in rename.items():
                 k = new + k[len(old) :] if k.startswith(old) else k

@@ -5,7 +5,11 @@ aggregate report (Fig. 7, the tables, the claims) both compute, so that the per-
 and the report can never average seeds, or define "final", in two different ways.
 
 A curve is one row per evaluation, with :data:`CURVE_COLUMNS`; ``iteration`` counts
-gradient steps (PPO: optimiser steps), ``wall_time_s`` is seconds since the run started.
+gradient steps (PPO: optimiser steps), ``wall_time_s`` is seconds since the run started,
+``cpu_time_s`` the run's process CPU seconds so far (user + system, every thread; both
+summed over resumed segments). Curves made before CPU time was recorded lack
+``cpu_time_s``; :data:`CLOCK_COLUMNS` are what two runs of the same computation may differ
+in.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-__all__ = ["CURVE_COLUMNS", "BANDED", "seed_mean", "final_window"]
+__all__ = ["CURVE_COLUMNS", "CLOCK_COLUMNS", "BANDED", "seed_mean", "final_window"]
 
 CURVE_COLUMNS = (
     "iteration",
@@ -32,8 +36,13 @@ CURVE_COLUMNS = (
     "discounted_return",
     "initial_value",
     "ent_coef",
+    "cpu_time_s",
 )
 """The columns of a run's ``curve.csv``, in order (one row per evaluation)."""
+
+CLOCK_COLUMNS = ("wall_time_s", "cpu_time_s")
+"""The curve columns that time the machine, not the computation: equal runs (the same
+params and seed, a resume, another node) agree in every other column."""
 
 BANDED = ("success_rate", "road_completion", "mean_return")
 """The columns whose spread over seeds the per-cell curve reports (``*_std``)."""

@@ -2,8 +2,8 @@
 to write params files and run stages or check modules in fresh processes.
 
 ``TINY`` is the smoke profile CI runs end to end (``tests/test_pipeline.py``): every
-stage of dvc.yaml, in minutes. Fixtures live in ``conftest.py``; import helpers from here,
-not from ``conftest``.
+stage of dvc.yaml, in minutes. It is ``profiles/smoke.yaml`` resolved over params.yaml.
+Fixtures live in ``conftest.py``; import helpers from here, not from ``conftest``.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from typing import Any
 
 import yaml
 
-from taec.params import Params
+from taec.profiles import resolve_profile
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -38,77 +38,12 @@ def load_script(relative: str, name: str) -> ModuleType:
     return module
 
 
-_TINY_GIVEN: dict[str, Any] = {
-    "seed": 0,
-    "vehicle": {"speed_max_mps": 15.0},
-    "lattice": {
-        "longitudinal_m": {"min": 8.0, "max": 40.0, "count": 5},
-        "lateral_m": {"min": -8.0, "max": 8.0, "count": 5},
-        "heading_deg": {"min": -60.0, "max": 60.0, "count": 5},
-    },
-    "speed_profile": {
-        "horizon_s": 2.0,
-        "v0_mps": {"min": 0.0, "max": 15.0, "count": 4},
-        "a0_mps2": {"min": -1.0, "max": 1.0, "count": 2},
-        "v_end_mps": {"min": 0.0, "max": 15.0, "count": 4},
-        "min_path_fraction": 0.5,
-    },
-    "library": {
-        "horizons": [1, 10, 20],
-        "bins": {"x_m": 0.5, "y_m": 0.2, "heading_deg": 2.0, "v_mps": 0.5, "arc_m": 0.5},
-    },
-    "diversity": {"v0_mps": [5.0, 10.0], "steer_grid": 9, "accel_grid": 5, "decoder_samples": 500},
-    "vae": {
-        "latent_dims": [2, 5],
-        "main_horizon": 10,
-        "main_latent_dim": 5,
-        "hidden": 16,
-        "embed": 16,
-        "epochs": 2,
-        "batch_size": 256,
-        "device": "cpu",
-    },
-    "scenarios": {"names": ["roundabout"], "preview_episodes": 1, "reference_episodes": 2},
-    "reward": {"success": 10.0},
-    "bev": {"size_px": 64, "m_per_px": 0.8},
-    "methods": {
-        "names": ["taec", "sac_constant"],
-        "latent_box": 2.0,
-        "encoder": "lean",
-        "features_dim": 32,
-        "sac": {"learning_starts": 10, "batch_size": 8, "buffer_size": 500},
-        "ppo": {"n_steps": 16, "batch_size": 8, "n_epochs": 2},
-        "overrides": {"taec": {}, "sac_constant": {}},
-    },
-    "train": {
-        "seeds": [0],
-        "iterations": 20,
-        "eval_every": 10,
-        "eval_episodes": 1,
-        "n_envs": 1,
-        "checkpoint_every": 10,
-        "executor": "sequential",
-    },
-    "recording": {"enabled": True, "train_every_episodes": 1, "bev_every_steps": 1},
-    "report": {
-        "iteration_budgets": [10, 20],
-        "wall_time_budgets_s": [60, 3600],
-        "env_step_budgets": [100, 1000],
-        "success_thresholds": [0.6, 0.9],
-        "final_window": 1,
-    },
-    "ablation": {
-        "scenario": "roundabout",
-        "horizons": [10],
-        "latent_dims": [2],
-        "seeds": [0],
-        "iterations": 20,
-    },
-}
+SMOKE_PROFILE = REPO / "profiles" / "smoke.yaml"
+"""The smoke profile's file: the keys where it differs from params.yaml."""
 
-TINY: dict[str, Any] = Params.model_validate(_TINY_GIVEN).model_dump(mode="json")
-"""The smoke profile, every key spelled out (a params file must list them all): the keys
-above, and the schema's defaults for the rest, as before that rule."""
+TINY: dict[str, Any] = resolve_profile(SMOKE_PROFILE, REPO / "params.yaml", REPO / "profiles")
+"""The smoke profile, resolved: params.yaml with ``profiles/smoke.yaml`` merged over it,
+every key spelled out (a params file must list them all)."""
 
 
 def tiny_dict() -> dict[str, Any]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import json
 import zipfile
 from pathlib import Path
 
@@ -118,3 +119,24 @@ def test_the_same_model_saves_to_the_same_bytes_in_any_process() -> None:
     with zipfile.ZipFile(io.BytesIO(a)) as z:
         assert b" at 0x" not in z.read("data")
         SAC.load(io.BytesIO(a))  # and SB3 still loads it
+
+
+def test_cpu_time_and_sharing_survive_a_resume_and_old_checkpoints_say_unknown(
+    checkpoint: Path,
+) -> None:
+    path = checkpoint / "state.json"
+    saved = json.loads(path.read_text())
+    saved.update(cpu_time_s=12.5, sharing={"samples": 3, "other_runs_max": 1})
+    path.write_text(json.dumps(saved))
+    state = resumable_state(checkpoint, "fp")
+    assert state is not None and state.cpu_time_s == 12.5
+    assert state.sharing == {"samples": 3, "other_runs_max": 1}
+    # a checkpoint from before CPU time was recorded: its CPU time so far is unknown
+    for key in ("cpu_time_s", "sharing"):
+        del saved[key]
+    path.write_text(json.dumps({**saved, "curve": [{"iteration": 0}]}))
+    old = resumable_state(checkpoint, "fp")
+    assert old is not None and old.cpu_time_s is None and old.sharing == {}
+    path.write_text(json.dumps({**saved, "curve": []}))  # nothing ran yet: nothing unknown
+    fresh = resumable_state(checkpoint, "fp")
+    assert fresh is not None and fresh.cpu_time_s == 0.0

@@ -18,6 +18,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from taec.curves import CLOCK_COLUMNS
 from taec.methods.experiment import Cell, run_cell
 from taec.params import Params
 from taec.vae.model import SkillVAE, VaeConfig
@@ -67,7 +68,7 @@ def _wait_for_cpus(address: str, cpus: float, timeout_s: float = 120.0) -> None:
 
 
 @pytest.fixture
-def two_nodes(tmp_path: Path) -> Iterator[tuple[str, Path]]:
+def two_nodes(tmp_path: Path, ray_token: str) -> Iterator[tuple[str, Path]]:
     """A head with no CPUs and a 2-CPU worker node that sees an empty ``data/``; yields
     the cluster address and that hidden data root."""
     if shutil.which("unshare") is None or not _can_hide_a_directory(tmp_path / "probe"):
@@ -155,8 +156,8 @@ def test_a_worker_node_that_cannot_see_data_gives_the_local_results(
     local = run_cell(cell(tmp_path / "local"), local_params)
     for a, b in zip(on_cluster, local, strict=True):
         pd.testing.assert_frame_equal(
-            pd.DataFrame(a.curve).drop(columns="wall_time_s"),
-            pd.DataFrame(b.curve).drop(columns="wall_time_s"),
+            pd.DataFrame(a.curve).drop(columns=list(CLOCK_COLUMNS)),
+            pd.DataFrame(b.curve).drop(columns=list(CLOCK_COLUMNS)),
         )
         assert a.metrics == b.metrics
     for seed in (0, 1):

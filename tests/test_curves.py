@@ -7,7 +7,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from taec.curves import BANDED, final_window, seed_mean
+from taec.curves import BANDED, CLOCK_COLUMNS, CURVE_COLUMNS, final_window, seed_mean
 from taec.methods.experiment import mean_curve
 from taec.report.runs import CellRuns, CellSpec, seed_mean_curve
 
@@ -61,3 +61,13 @@ def test_final_window_is_the_mean_of_the_last_evaluations() -> None:
     assert final_window(c, 1) == pytest.approx(0.9)
     assert final_window(c, 10) == pytest.approx(0.525)  # fewer evaluations than the window
     assert final_window(c, 2, "road_completion") == pytest.approx(0.9)
+
+
+def test_cpu_time_is_a_clock_column_appended_after_the_contract_columns() -> None:
+    # the data contract's first columns stay where they were (PIPELINE.md); CPU time is
+    # new, at the end, and a clock column as wall time is (equal runs differ only there)
+    assert CURVE_COLUMNS[:5] == (
+        "iteration", "wall_time_s", "env_steps", "success_rate", "road_completion",
+    )  # fmt: skip
+    assert CURVE_COLUMNS[-1] == "cpu_time_s"
+    assert set(CLOCK_COLUMNS) == {"wall_time_s", "cpu_time_s"} <= set(CURVE_COLUMNS)

@@ -24,6 +24,7 @@ FLOORS = [
         "executor",
         "storage",
         "malloc",
+        "provenance",
     ),
     ("skills",),  # paper III-A
     ("vae",),  # III-B

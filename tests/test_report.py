@@ -15,7 +15,7 @@ from taec.params import Params
 from taec.report import build_report, offline
 from taec.report.claims import check_claims
 from taec.report.figures import wall_time_unit
-from taec.report.markdown import protocol_line
+from taec.report.markdown import budget_markdown, final_markdown, protocol_line
 from taec.report.runs import CellRuns, CellSpec, expected_cells, load_cell, seed_mean_curve
 from taec.report.tables import (
     budget_table,
@@ -424,3 +424,109 @@ def test_protocol_line_names_a_late_learning_rate_decay() -> None:
     p = p.model_copy(update={"methods": p.methods.model_copy(update={"sac": sac})})
     line = protocol_line(p)
     assert "lr 0.0003 then linear to 3e-05 from 5,000 to 10,000 iterations;" in line
+
+
+def _git_repo(path: Path) -> str:
+    """A one-commit git checkout at ``path``; returns its commit."""
+    path.mkdir()
+    (path / "f").write_text("x\n")
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-C", str(path)]
+    for args in (["init", "-q"], ["add", "f"], ["commit", "-q", "-m", "c"]):
+        subprocess.run([*git, *args], check=True, capture_output=True)
+    out = subprocess.run([*git, "rev-parse", "HEAD"], check=True, capture_output=True, text=True)
+    return out.stdout.strip()
+
+
+def _timing(data: Path, rel: str, seed: int, commit: str, dirty: bool, others: int) -> None:
+    prov = {
+        "commit": commit,
+        "dirty": dirty,
+        "torch": "2.0.0",
+        "stable_baselines3": "2.1.0",
+        "highway_env": "1.8.2",
+        "cpu_model": "Test CPU 9000",
+        "python": "3.11.7",
+    }
+    timing = {"wall_time_s": 60.0, "provenance": prov, "other_runs_max": others}
+    (data / rel / f"seed{seed}" / "timing.json").write_text(json.dumps(timing))
+
+
+def test_the_runs_table_shows_provenance_and_wall_times_flag_shared_machines(
+    synthetic: Path, tmp_path: Path
+) -> None:
+    head = _git_repo(tmp_path / "repo")
+    _timing(synthetic, "runs/highway/taec", 0, head, dirty=False, others=2)
+    _timing(synthetic, "runs/highway/taec", 1, "0" * 40, dirty=False, others=0)  # lost commit
+    # a committed campaign's run: only its ledger names its commit and its runner's workers
+    (synthetic / "jobs.csv").write_text(
+        "job,commit,start,wall_s,workers\n"
+        f"train/highway/sac_constant/seed0,{head[:7]},2026-12-21 22:55,60,1\n"
+    )
+    out = tmp_path / "report"
+    build_report(_params(), synthetic, out, repo=tmp_path / "repo")
+    runs = pd.read_csv(out / "tables/runs.csv").set_index(["cell", "seed"])
+    taec0, taec1 = runs.loc[("highway/taec", 0)], runs.loc[("highway/taec", 1)]
+    assert (taec0["commit"], taec0["code"], taec0["other_runs_max"]) == (head[:7], "recorded", 2)
+    assert (taec0["torch"], taec0["cpu_model"]) == ("2.0.0", "Test CPU 9000")
+    assert taec1["code"] == "code not recorded"
+    sacc = runs.loc[("highway/sac_constant", 0)]
+    assert (sacc["code"], sacc["other_runs_max"]) == ("recorded, tree unknown", 0)
+    assert sacc["provenance_from"] == "jobs.csv" and pd.isna(sacc["torch"])
+    assert runs.loc[("T10_z5", 0), "code"] == "unknown"  # nothing recorded
+    assert pd.isna(runs.loc[("highway/sac_constant", 1), "commit"])  # missing run
+    md = (out / "tables/runs.md").read_text()
+    assert "| Test CPU 9000 |" in md.replace("  ", " ") or "Test CPU 9000" in md
+    assert "not recorded" in md
+    wall = (out / "tables/at_wall_time.md").read_text()
+    assert "| highway / TaEc-RL †" in wall  # a seed had 2 other runs beside it
+    assert "| highway / SAC-constant " in wall and "SAC-constant †" not in wall  # workers 1
+    assert "| T10_z5 ?" in wall  # its sharing is not recorded
+    assert "†: at least one seed" in wall
+    final = (out / "tables/final.md").read_text()
+    assert "min †" in final
+    # a commit listed as lost reads "code not recorded" even when git has it, with its reason
+    (synthetic / "unrecorded_commits.yaml").write_text(f"{head[:7]}: rebuilt, did not match\n")
+    build_report(_params(), synthetic, out, repo=tmp_path / "repo")
+    runs = pd.read_csv(out / "tables/runs.csv").set_index(["cell", "seed"])
+    assert runs.loc[("highway/taec", 0), "code"] == "code not recorded"
+    assert f"- `{head[:7]}`: rebuilt, did not match" in (out / "REPORT.md").read_text()
+
+
+def test_the_report_needs_no_git(
+    synthetic: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _timing(synthetic, "runs/highway/taec", 0, "1" * 40, dirty=False, others=0)
+    out = tmp_path / "report"
+    build_report(_params(), synthetic, out, repo=tmp_path)  # not a checkout
+    runs = pd.read_csv(out / "tables/runs.csv").set_index(["cell", "seed"])
+    assert runs.loc[("highway/taec", 0), "code"] == "unknown"
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))  # no git executable at all
+    build_report(_params(), synthetic, tmp_path / "report2", repo=REPO)
+    runs = pd.read_csv(tmp_path / "report2/tables/runs.csv").set_index(["cell", "seed"])
+    assert runs.loc[("highway/taec", 0), "code"] == "unknown"
+
+
+def test_success_against_cpu_time_and_runs_that_did_not_record_it(synthetic: Path) -> None:
+    for seed, per_it in ((0, 3.0), (1, 5.0)):
+        path = synthetic / "runs/highway/taec" / f"seed{seed}" / "curve.csv"
+        c = pd.read_csv(path)
+        c["cpu_time_s"] = c["iteration"] * per_it  # CPU 3 and 5 s per iteration
+        c.to_csv(path, index=False)
+    cells = _cells(synthetic)
+    t = budget_table(cells, "cpu_time_s", [35, 1000], episodes=10).set_index(["cell", "budget"])
+    # seed 0 at <= 35 CPU-s: iteration 10 (30 s), 0.5; seed 1: iteration 0 (0 s), 0.0
+    assert t.loc[("highway/taec", 35), "success_mean"] == pytest.approx(0.25)
+    assert t.loc[("highway/taec", 35), "recorded"] == 2
+    assert t.loc[("highway/taec", 1000), "seeds"] == 0  # past both runs' ends: n/a
+    assert t.loc[("highway/sac_constant", 35), "recorded"] == 0  # no cpu_time_s column
+    assert value_at_budget(_curve([0.0, 1.0]), "cpu_time_s", 0) is None
+    final = final_table(cells, window=2, episodes=10).set_index("cell")
+    assert final.loc["highway/taec", "cpu_time_s"] == pytest.approx((90 + 150) / 2)
+    assert np.isnan(final.loc["highway/sac_constant", "cpu_time_s"])
+    expected = {c.spec.name: len(c.spec.seeds) for c in cells}
+    md = budget_markdown(t.reset_index(), final.reset_index(), "cpu_time_s", expected)
+    assert "35 CPU-s" in md
+    rows = {line.split("|")[1].strip(): line for line in md.splitlines()[2:]}
+    assert "0.25 ± 0.25" in rows["highway / TaEc-RL"]
+    assert rows["highway / SAC-constant"].count("not recorded") == 2
+    assert "2.0 CPU-min" in final_markdown(final.reset_index())  # 90 and 150 s: 2 min mean

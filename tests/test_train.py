@@ -19,11 +19,12 @@ import pytest
 import torch
 from rerun.chunk import RrdReader
 
+from taec.curves import CLOCK_COLUMNS
 from taec.executor import ClusterUnreachable, check_reachable, run_jobs
 from taec.io import ZIP_EPOCH
 from taec.methods.episodes import episode_seed
 from taec.methods.experiment import Cell, mean_curve, place_file, run_cell
-from taec.methods.run import RunSpec, train_run
+from taec.methods.run import METRICS_PROVENANCE, RunSpec, train_run
 from taec.params import Params
 from taec.recording import cli
 from taec.recording.session import RunRecordings
@@ -53,7 +54,7 @@ def _spec(tmp: Path, vae: Path, seed: int = 0, method: str = "taec") -> RunSpec:
 
 
 def _deterministic(curve: list[dict]) -> list[dict]:
-    return [{k: v for k, v in row.items() if k != "wall_time_s"} for row in curve]
+    return [{k: v for k, v in row.items() if k not in CLOCK_COLUMNS} for row in curve]
 
 
 def test_same_seed_same_curve_other_seed_other_curve(tmp_path: Path, vae_path: Path) -> None:
@@ -84,6 +85,17 @@ def test_same_seed_same_curve_other_seed_other_curve(tmp_path: Path, vae_path: P
         assert 0.0 <= row["saturation"] <= 1.0 and row["mean_decisions"] >= 1
         assert np.isfinite(row["initial_value"]) and np.isfinite(row["discounted_return"])
     assert a.curve[0]["initial_value"] != a.curve[-1]["initial_value"]  # the critic learned
+    cpu = [row["cpu_time_s"] for row in a.curve]  # the process's CPU seconds so far
+    assert cpu[0] >= 0 and cpu[-1] > cpu[0] and cpu == sorted(cpu)
+    timing = json.loads(a.files["timing.json"])
+    assert timing["cpu_time_s"] >= cpu[-1] > 0
+    assert timing["provenance"]["commit"] is None  # a spec without the driver's provenance
+    assert timing["provenance"]["torch"] == torch.__version__
+    assert timing["sharing_samples"] == len(a.curve) + 1  # at the start and each evaluation
+    assert isinstance(timing["other_runs_max"], int) and timing["other_runs_mean"] >= 0
+    recorded = json.loads(a.files["metrics.json"])
+    assert set(recorded["provenance"]) == set(METRICS_PROVENANCE)  # no sharing, no clocks
+    assert recorded == a.metrics
 
 
 def test_runs_record_every_eval_episode_and_recording_changes_nothing(
@@ -193,6 +205,15 @@ def test_executors_fan_out_two_seeds_like_sequential_runs(
     assert _deterministic(results[1].curve) == _deterministic(local.curve)
     summary = json.loads((tmp_path / "summary" / "metrics.json").read_text())
     assert summary["seeds"] == [0, 1] and set(summary["per_seed"]) == {"seed0", "seed1"}
+    # the driver's commit travels with the job; the worker adds its machine
+    code = json.loads((tmp_path / "runs/seed0/metrics.json").read_text())["provenance"]
+    head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"], capture_output=True)
+    if head.returncode == 0:  # a git checkout
+        assert code["commit"] == head.stdout.decode().strip()
+        assert isinstance(code["dirty"], bool)
+    assert code["cpu_model"] == json.loads(
+        (tmp_path / "runs/seed1/timing.json").read_text()
+    )["provenance"]["cpu_model"]
     assert not (tmp_path / "ckpt" / "seed0").exists()  # removed once outputs are final
     assert not (tmp_path / "ckpt" / "seed0-recordings").exists()
 
@@ -281,8 +302,12 @@ def test_killed_run_resumes_from_its_checkpoint_exactly(tmp_path: Path, vae_path
     )
     assert curve["iteration"].iloc[-1] == 60 and curve["iteration"].is_monotonic_increasing
     assert curve["env_steps"].is_monotonic_increasing
+    # CPU time goes on from the killed segment's, as wall time does
+    assert curve["cpu_time_s"].is_monotonic_increasing and saved["cpu_time_s"] > 0
     timing = json.loads((data / "runs/roundabout/taec/seed0/timing.json").read_text())
     assert timing["resumed_from_iteration"] == saved["iterations"]
+    assert timing["cpu_time_s"] >= saved["cpu_time_s"]
+    assert timing["sharing_samples"] > saved["sharing"]["samples"]
     assert not state.parent.exists()
     # recordings: what the killed segment wrote after its checkpoint was dropped, then
     # recorded again; every evaluation appears exactly once and every file reads back
@@ -302,7 +327,7 @@ def test_killed_run_resumes_from_its_checkpoint_exactly(tmp_path: Path, vae_path
     args_ref = [*args[:-1], str(ref_data)]
     assert run_stage(*args_ref).returncode == 0
     run, want = data / "runs/roundabout/taec/seed0", ref_data / "runs/roundabout/taec/seed0"
-    drop = ["wall_time_s"]
+    drop = list(CLOCK_COLUMNS)
     pd.testing.assert_frame_equal(
         pd.read_csv(run / "curve.csv").drop(columns=drop),
         pd.read_csv(want / "curve.csv").drop(columns=drop),

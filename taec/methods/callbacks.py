@@ -9,6 +9,7 @@ resume can replay exactly.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -27,7 +28,9 @@ __all__ = ["EvalEveryIterations"]
 class EvalEveryIterations(BaseCallback):
     """Evaluates every ``eval_every`` iterations, checkpoints, and stops at ``iterations``.
 
-    ``state`` carries what a resumed run already did (curve, env steps, wall time).
+    ``state`` carries what a resumed run already did (curve, env steps, wall and CPU
+    time). ``on_evaluate()``, when given, is called at each evaluation (e.g.
+    :meth:`taec.provenance.SharingSampler.sample`).
     ``checkpoint(state)`` is called every ``checkpoint_every`` iterations (after the
     evaluation due at the same iteration, if any). With ``at_episode_start`` (one env, an
     off-policy learner) it waits for the first training episode to begin after that
@@ -47,6 +50,7 @@ class EvalEveryIterations(BaseCallback):
         checkpoint: Any = None,
         progress: tqdm | None = None,
         at_episode_start: bool = False,
+        on_evaluate: Callable[[], None] | None = None,
     ) -> None:
         super().__init__()
         self.agent, self.eval_env = agent, eval_env
@@ -61,6 +65,9 @@ class EvalEveryIterations(BaseCallback):
         self._next_ckpt = (done // every + 1) * every if every else None
         self._t0 = time.perf_counter()
         self._wall0 = self.state.wall_time_s
+        self._c0 = time.process_time()
+        self._cpu0 = self.state.cpu_time_s
+        self.on_evaluate = on_evaluate
         self.at_episode_start = at_episode_start
         self._due = False
         self._episode_ended = False
@@ -73,6 +80,8 @@ class EvalEveryIterations(BaseCallback):
     def _sync(self) -> None:
         self.state.iterations = self.agent.iterations.count
         self.state.wall_time_s = self._wall0 + time.perf_counter() - self._t0
+        if self._cpu0 is not None:  # process CPU: user + system, every thread [s]
+            self.state.cpu_time_s = self._cpu0 + time.process_time() - self._c0
 
     def _policy(self, obs: Any) -> np.ndarray:
         action, _ = self.agent.model.predict(obs, deterministic=True)
@@ -86,6 +95,10 @@ class EvalEveryIterations(BaseCallback):
             "wall_time_s": round(self.state.wall_time_s, 3),
             "env_steps": self.state.env_steps,
         }
+        cpu = self.state.cpu_time_s
+        row["cpu_time_s"] = float("nan") if cpu is None else round(cpu, 3)
+        if self.on_evaluate is not None:
+            self.on_evaluate()
         model = self.agent.model
         row.update(
             evaluate(
@@ -106,7 +119,7 @@ class EvalEveryIterations(BaseCallback):
             )
 
     def _on_training_start(self) -> None:
-        self._t0 = time.perf_counter()
+        self._t0, self._c0 = time.perf_counter(), time.process_time()
         if not self.state.curve:
             self.evaluate_now()
 

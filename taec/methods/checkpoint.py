@@ -7,9 +7,10 @@ while writing leaves the previous checkpoint intact:
 * ``buffer/*.npy``: the filled part of the replay buffer, one array per field (SAC);
 * ``rng.pkl``: Python, NumPy, torch and action-space RNG states;
 * ``state.json``: the fingerprint of what is being trained, iterations, env steps,
-  wall time so far, the learning curve so far, and which training episode each env is
-  in (``at_episode_start``: the checkpoint was taken as one began, so a resume replays it
-  exactly; see :class:`taec.methods.callbacks.EvalEveryIterations`).
+  wall and CPU time so far, who shared the machine so far, the learning curve so far, and
+  which training episode each env is in (``at_episode_start``: the checkpoint was taken
+  as one began, so a resume replays it exactly; see
+  :class:`taec.methods.callbacks.EvalEveryIterations`).
 
 A checkpoint whose fingerprint differs from the run asking for it (other params, other
 decoder) is never resumed. One whose files are damaged (a model zip failing its CRC, a
@@ -61,6 +62,12 @@ class RunState:
     iterations: int = 0
     env_steps: int = 0
     wall_time_s: float = 0.0
+    cpu_time_s: float | None = 0.0
+    """The process CPU seconds so far (user + system, every thread), summed over resumed
+    segments as ``wall_time_s`` is; None when the run resumed from a checkpoint written
+    before CPU time was recorded (its CPU time so far is unknown)."""
+    sharing: dict[str, float] = field(default_factory=dict)
+    """Running sums of who shared the machine (:class:`taec.provenance.SharingSampler`)."""
     curve: list[dict[str, Any]] = field(default_factory=list)
     at_episode_start: bool = False
     """True when the checkpoint was taken as a training episode began (one env, an
@@ -137,9 +144,12 @@ def load_state(directory: Path, fingerprint: str) -> RunState | None:
     if not path.exists():
         return None
     try:
-        state = RunState(**json.loads(path.read_text()))
+        saved = json.loads(path.read_text())
+        state = RunState(**saved)
     except (ValueError, TypeError):
         return None
+    if "cpu_time_s" not in saved and state.curve:  # written before CPU time was recorded
+        state.cpu_time_s = None
     return state if state.fingerprint == fingerprint else None
 
 

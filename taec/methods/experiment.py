@@ -33,8 +33,9 @@ from taec.executor import run_jobs
 from taec.figures import plt, save_figure  # taec.figures selects the Agg backend
 from taec.io import staged_dir, write_csv, write_json
 from taec.methods.checkpoint import remove_checkpoint
-from taec.methods.run import RunResult, RunSpec, train_run
+from taec.methods.run import RunResult, RunSpec, finished_result, train_run
 from taec.params import Params
+from taec.provenance import code_provenance
 from taec.storage import fetch_file, is_uri, remove_uri
 
 __all__ = ["Cell", "run_cell", "summarise", "mean_curve", "place_file"]
@@ -62,14 +63,20 @@ class Cell:
     label: str = ""
     storage_key: str = ""
     """The checkpoints' place under ``train.storage`` (``checkpoints/train/S/M``)."""
+    code_digest: str = ""
+    """What the cell's DVC stage tracks besides the VAE, hashed (:func:`taec.grid.cell_digest`):
+    a finished run saved under another digest is trained again."""
 
-    def specs(self, storage: str | None = None) -> list[RunSpec]:
+    def specs(self, storage: str | None = None, repo: Path | None = None) -> list[RunSpec]:
         """One :class:`RunSpec` per seed, with the VAE's bytes (read here, on the driver,
-        so that no worker reads the driver's files) and the seed's checkpoint: an
-        absolute path under ``checkpoint_root``, or with ``storage`` (a URI,
-        :mod:`taec.storage`) ``<storage>/<storage_key>/seed{k}``."""
+        so that no worker reads the driver's files), the seed's checkpoint (an absolute
+        path under ``checkpoint_root``, or with ``storage``, a URI, :mod:`taec.storage`:
+        ``<storage>/<storage_key>/seed{k}``) and the code's provenance
+        (:func:`taec.provenance.code_provenance` of ``repo``, default the working
+        directory: DVC runs the stages from the repository root)."""
         name = self.label or f"{self.scenario}/{self.method}"
         vae = self.vae_path.read_bytes() if self.vae_path else None
+        code = code_provenance(Path.cwd() if repo is None else repo)
         if storage is not None and not self.storage_key:
             raise ValueError(f"cell {name}: a storage needs the cell's storage_key")
         return [
@@ -85,6 +92,8 @@ class Cell:
                 ),
                 vae=vae,
                 label=f"{name}/seed{s}",
+                code_digest=self.code_digest,
+                provenance=code,
             )
             for s in self.seeds
         ]
@@ -166,9 +175,21 @@ def run_cell(cell: Cell, params: Params, address: str = "local") -> list[RunResu
     """
     specs = cell.specs(params.train.storage)
     named_cluster = address != "local"  # RAY_ADDRESS: that cluster, whatever the params say
-    results = run_jobs(
+    # runs the grid stage trained already: their saved results, read here (no process each)
+    ready = {
+        i: r
+        for i, s in enumerate(specs)
+        if (r := finished_result(s, params, cell.run_dir / f"seed{s.seed}")) is not None
+    }
+    if ready:
+        print(
+            f"{cell.label or f'{cell.scenario}/{cell.method}'}: {len(ready)} of"
+            f" {len(specs)} seeds trained already (grid stage, or unchanged)",
+            flush=True,
+        )
+    ran = run_jobs(
         train_run,
-        specs,
+        [s for i, s in enumerate(specs) if i not in ready],
         params,
         executor="ray" if named_cluster else params.train.executor,
         cpus_per_job=params.train.cpus_per_run,
@@ -181,6 +202,8 @@ def run_cell(cell: Cell, params: Params, address: str = "local") -> list[RunResu
             flush=True,
         ),
     )
+    fresh = iter(ran)
+    results = [ready[i] if i in ready else next(fresh) for i in range(len(specs))]
     curves = {r.spec.seed: pd.read_csv(io.BytesIO(_read(r.files["curve.csv"]))) for r in results}
     with staged_dir(cell.run_dir) as tmp:
         for r in results:

@@ -10,7 +10,9 @@ worker on another machine can hand them to the driver, and recordings over
 
 The learning curve has one row per evaluation (and one before learning), with
 ``iteration`` (gradient steps so far), ``wall_time_s`` (everything: interaction,
-learning and evaluation, summed over resumed segments), ``env_steps`` (simulation steps
+learning and evaluation, summed over resumed segments), ``cpu_time_s`` (the process's
+CPU seconds, user + system over every thread, summed likewise; NaN after a resume from a
+checkpoint that predates it), ``env_steps`` (simulation steps
 so far), ``success_rate``, ``road_completion``, ``crash_rate``, ``off_road_rate``,
 ``timeout_rate`` and ``mean_return``, and what explains them (issue 15 §1):
 ``mean_decisions`` per episode, ``saturation`` (share of decisions at the action box's
@@ -26,6 +28,7 @@ import io
 import json
 import shutil
 import tempfile
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -52,13 +55,22 @@ from taec.methods.checkpoint import (
     save_checkpoint,
 )
 from taec.methods.common import GradientStepCounter
+from taec.methods.finished import finished_key, load_finished, load_output, save_finished
 from taec.methods.registry import method_inputs, method_spec
 from taec.params import Params
+from taec.provenance import ActiveRun, SharingSampler, machine_provenance
 from taec.recording.session import RunRecordings
 from taec.storage import CheckpointMirror, DirMirror, is_uri
 from taec.vae.model import SkillVAE
 
-__all__ = ["RunSpec", "RunResult", "train_run", "INLINE_RECORDINGS_BYTES"]
+__all__ = [
+    "RunSpec",
+    "RunResult",
+    "train_run",
+    "run_key",
+    "finished_result",
+    "INLINE_RECORDINGS_BYTES",
+]
 
 INLINE_RECORDINGS_BYTES = 64 * 1024**2
 """Recordings up to this size come back with a run's result as bytes (no shared storage
@@ -82,6 +94,13 @@ class RunSpec:
     ``flat_taec``. The bytes travel with the job (through the object store under Ray),
     so a worker on another machine needs no view of the driver's files."""
     label: str = ""
+    code_digest: str = ""
+    """The digest of the code that trains the run (:func:`taec.grid.code_digest`): a
+    finished result saved under another digest is not reused (:mod:`taec.methods.finished`)."""
+    provenance: dict[str, Any] | None = field(default=None, repr=False, compare=False)
+    """The driver's code (:func:`taec.provenance.code_provenance`: ``commit``, ``dirty``),
+    computed where the repository is (a worker on another node has no checkout); None:
+    not recorded. Not in :func:`run_fingerprint`: checkpoints resume across commits."""
 
     @property
     def recordings_location(self) -> str:
@@ -123,6 +142,33 @@ def run_fingerprint(spec: RunSpec, params: Params) -> str:
         "vae": hashlib.sha256(spec.vae).hexdigest() if spec.vae is not None else None,
     }
     return hashlib.sha256(json.dumps(blob, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def run_key(spec: RunSpec, params: Params) -> str:
+    """The key of ``spec``'s finished result (:func:`taec.methods.finished.finished_key`):
+    its fingerprint, budget and code digest."""
+    return finished_key(run_fingerprint(spec, params), spec.iterations, spec.code_digest)
+
+
+def finished_result(
+    spec: RunSpec, params: Params, output: Path | None = None
+) -> RunResult | None:
+    """The result ``spec`` already has (:mod:`taec.methods.finished`): the cell's
+    ``output`` directory for this seed when it was trained under the same key, else the
+    result saved in its local checkpoint directory; None when neither (or a storage URI:
+    a worker reads those)."""
+    if output is not None:
+        kept = load_output(output, run_key(spec, params), INLINE_RECORDINGS_BYTES)
+        if kept is not None:
+            return RunResult(spec, *kept)
+    if is_uri(spec.checkpoint_dir):
+        return None
+    ckpt, recordings = Path(spec.checkpoint_dir), Path(spec.recordings_location)
+    done = load_finished(ckpt, recordings, run_key(spec, params))
+    if done is None:
+        return None
+    curve, metrics, files, resumed = done
+    return RunResult(spec, curve, metrics, dict(files), resumed)
 
 
 def _device(params: Params) -> str:
@@ -280,19 +326,35 @@ def _replay_from(agent: Agent, state: RunState, recordings: RunRecordings | None
 def train_run(spec: RunSpec, params: Params, progress: bool = True) -> RunResult:
     """Train ``spec`` to its iteration budget, resuming a matching checkpoint.
 
-    Returns the curve, ``metrics`` (last and best success and completion; no wall
-    time, so equal seeds give equal metrics on CPU) and ``files``: ``curve.csv``,
-    ``metrics.json``, ``timing.json`` (wall time [s], iterations/s, env steps/s, resume
-    point) and ``model.zip``.
+    Returns the curve, ``metrics`` (last and best success and completion, and
+    ``provenance``: :data:`METRICS_PROVENANCE`; no wall time, so equal seeds of one
+    commit give equal metrics on CPU) and ``files``: ``curve.csv``, ``metrics.json``
+    (``metrics``),
+    ``timing.json`` (wall and CPU time [s], iterations/s, env steps/s, resume point, the
+    whole provenance, and who shared the machine: ``other_runs_max``,
+    ``other_runs_mean``, ``loadavg_1m_mean`` over the evaluations) and ``model.zip``.
     """
     ws = _Workspace.of(spec)
     try:
-        return _train(spec, params, ws, progress)
+        key = run_key(spec, params)
+        done = load_finished(ws.checkpoint, ws.recordings, key)
+        if done is not None:  # trained already (the grid stage): the very same result
+            curve, metrics, files, resumed = done
+            return RunResult(spec, curve, metrics, ws.shipped(files), resumed)
+        result, files = _train(spec, params, ws, progress)
+        saved = (result.curve, result.metrics, files, result.resumed_from_iteration)
+        save_finished(ws.checkpoint, ws.recordings, key, *saved)
+        ws.publish()
+        return result
     finally:
         ws.close()
 
 
-def _train(spec: RunSpec, params: Params, ws: _Workspace, progress: bool) -> RunResult:
+def _train(
+    spec: RunSpec, params: Params, ws: _Workspace, progress: bool
+) -> tuple[RunResult, dict[str, bytes | Path]]:
+    """Train ``spec``; returns its result and its files as this node holds them."""
+    started = time.time()
     torch.set_num_threads(params.train.cpus_per_run)
     keep_freed_memory()  # no page faults for each step's tensors (taec.malloc); same results
     device = _device(params)
@@ -310,6 +372,7 @@ def _train(spec: RunSpec, params: Params, ws: _Workspace, progress: bool) -> Run
     eval_base: gym.Env = (
         eval_scenario if recordings is None else recordings.wrap_eval(eval_scenario)
     )
+    active = ActiveRun(spec.name)  # the other runs on this machine count this one till the end
     try:
         agent = make_agent(spec.method, train_envs, vae, params, seed=spec.seed, device=device)
         eval_env = method_env(spec.method, eval_base, vae, params)
@@ -324,6 +387,8 @@ def _train(spec: RunSpec, params: Params, ws: _Workspace, progress: bool) -> Run
             restore_rng(ckpt, agent.model)
         else:
             state = RunState(fingerprint=fingerprint)
+        sharing = SharingSampler(active, state.sharing)
+        sharing.sample()  # at the start, then at every evaluation
         if recordings is not None:
             recordings.bind(lambda: agent.iterations.count)
         bar = tqdm(
@@ -346,6 +411,7 @@ def _train(spec: RunSpec, params: Params, ws: _Workspace, progress: bool) -> Run
             checkpoint=lambda s: _checkpoint(ws, model, s, recordings),
             progress=bar,
             at_episode_start=params.train.n_envs == 1 and isinstance(model, OffPolicyAlgorithm),
+            on_evaluate=sharing.sample,
         )
         if agent.iterations.count < spec.iterations:
             model.learn(total_timesteps=10**12, callback=cb, reset_num_timesteps=resumed == 0)
@@ -354,6 +420,7 @@ def _train(spec: RunSpec, params: Params, ws: _Workspace, progress: bool) -> Run
         cb._sync()
         bar.close()
     finally:
+        active.close()
         for env in (*scenarios, eval_scenario):
             env.close()
     metrics = _run_metrics(cb.curve)
@@ -368,11 +435,34 @@ def _train(spec: RunSpec, params: Params, ws: _Workspace, progress: bool) -> Run
         "resumed_from_iteration": resumed,
         "device": device,
     }
+    cpu = cb.state.cpu_time_s
+    timing["cpu_time_s"] = None if cpu is None else round(cpu, 2)
+    provenance = _provenance(spec)
+    timing["provenance"] = provenance
+    timing.update(sharing.summary())
+    timing["run_key"] = run_key(spec, params)  # what the grid and cells reuse it by
+    timing["started_unix_s"] = round(started, 3)  # this segment's (resumes start anew)
+    timing["finished_unix_s"] = round(time.time(), 3)
+    metrics["provenance"] = {k: provenance[k] for k in METRICS_PROVENANCE}
     files: dict[str, bytes | Path] = dict(_files(agent, cb.curve, metrics))
     if recordings is not None:
         files.update(recordings.files(INLINE_RECORDINGS_BYTES))
     files["timing.json"] = (json.dumps(timing, indent=2, sort_keys=True) + "\n").encode()
-    return RunResult(spec, cb.curve, metrics, ws.shipped(files), resumed)
+    return RunResult(spec, cb.curve, metrics, ws.shipped(files), resumed), files
+
+
+METRICS_PROVENANCE = ("commit", "dirty", "torch", "stable_baselines3", "highway_env", "cpu_model")
+"""What ``metrics.json`` records of a run's provenance: what is the same whether the runs
+of a commit run one at a time or many at once on the machine, so that a parallel fan-out
+writes the same bytes as a sequential one. Who shared the machine (``other_runs_*``,
+``loadavg_1m_mean``) and the Python version are in ``timing.json`` only, with the rest."""
+
+
+def _provenance(spec: RunSpec) -> dict[str, Any]:
+    """The driver's code (``spec.provenance``; commit and dirty None when not recorded)
+    and this node's machine (:func:`taec.provenance.machine_provenance`)."""
+    code = spec.provenance or {}
+    return {"commit": code.get("commit"), "dirty": code.get("dirty"), **machine_provenance()}
 
 
 def _files(agent: Agent, curve: list[dict[str, Any]], metrics: dict[str, Any]) -> dict[str, bytes]:

@@ -4,10 +4,12 @@ Layout of the output directory:
 
 * ``REPORT.md``: run status, the claims side by side with the paper, the tables, the
   figures;
-* ``tables/``: ``final``, ``at_iterations``, ``at_wall_time``, ``at_env_steps``,
-  ``to_threshold``, ``claims``, ``ceiling``, ``runs``, ``vae``, ``library`` as CSV, and the
-  first seven as Markdown (``ceiling``: the careful reference driver and the follower per
-  scenario). Every Markdown table and figure of runs states its protocol
+* ``tables/``: ``final``, ``at_iterations``, ``at_wall_time``, ``at_cpu_time``,
+  ``at_env_steps``, ``to_threshold``, ``claims``, ``ceiling``, ``runs``, ``vae``,
+  ``library`` as CSV, and the first nine and ``runs`` as Markdown (``ceiling``: the careful
+  reference driver and the follower per scenario; ``runs``: every run's status and
+  provenance, :mod:`taec.report.provenance`; a wall-time table flags the cells whose runs
+  shared the machine). Every Markdown table and figure of runs states its protocol
   (:func:`taec.report.markdown.protocol_line`); success rates carry a 95 % Wilson
   interval of their evaluation episodes;
 * ``figures/``: ``fig7_curves.png``, ``fig10_ablation.png``, and copies of the library's
@@ -38,7 +40,16 @@ from taec.report.markdown import (
     budget_markdown,
     final_markdown,
     protocol_line,
+    provenance_markdown,
+    runs_markdown,
     threshold_markdown,
+)
+from taec.report.provenance import (
+    COLUMNS,
+    load_unrecorded,
+    run_provenance,
+    sharing_flags,
+    sharing_note,
 )
 from taec.report.runs import CellRuns, expected_cells, load_cell
 from taec.report.tables import budget_table, final_table, threshold_table
@@ -143,7 +154,9 @@ def _write_plot_data(cells: list[CellRuns], plots: Path) -> None:
         write_csv(mean[_PLOT_COLUMNS].round(4), path)
 
 
-def _runs_table(cells: list[CellRuns]) -> pd.DataFrame:
+def _runs_table(cells: list[CellRuns], provenance: pd.DataFrame) -> pd.DataFrame:
+    """One row per expected run: its status, then its :func:`run_provenance` columns
+    (empty for a missing run)."""
     rows = []
     for runs in cells:
         for seed in runs.spec.seeds:
@@ -162,7 +175,10 @@ def _runs_table(cells: list[CellRuns]) -> pd.DataFrame:
                     "budget": runs.spec.iterations,
                 }
             )
-    return pd.DataFrame(rows)
+    out = pd.DataFrame(rows)
+    if out.empty:
+        return pd.DataFrame(columns=[*out.columns, *COLUMNS[3:]])
+    return out.merge(provenance, on=["kind", "cell", "seed"], how="left")
 
 
 def _summary(
@@ -245,6 +261,18 @@ def _report_md(
         lines += [f"- {p}" for p in problems]
     else:
         lines.append("Every expected run is present and complete.")
+    lines += [
+        "",
+        "Where the runs come from, by commit (every run: `tables/runs.md`). A commit's code is",
+        '"recorded" when the commit is in the history of this checkout and its tree was clean',
+        '("tree unknown": a campaign ledger names the commit, not the state of the tree);',
+        '"code not recorded" when the commit is not (or is listed in the campaign\'s',
+        "`unrecorded_commits.yaml`), so the code behind those runs cannot be checked out.",
+        '"Shared the machine": runs that had other runs beside them (`timing.json`, or a',
+        "campaign ledger's `workers` > 1); their wall times are longer than alone.",
+        "",
+        sections["provenance"],
+    ]
     counts = claims["verdict"].value_counts()
     lines += [
         "",
@@ -273,6 +301,17 @@ def _report_md(
         *table("Final figures", "final"),
         *table("Success / completion at iteration budgets", "at_iterations"),
         *table("Success / completion at wall-time budgets", "at_wall_time"),
+        "## Success / completion at CPU-time budgets",
+        "",
+        protocol,
+        "",
+        "CPU time is the run's process CPU seconds (user + system, every thread, summed over"
+        " resumed segments), the budgets those of the wall-time table read as CPU seconds."
+        " Other runs on the machine lengthen wall time, far less CPU time. Runs made before"
+        ' CPU time was recorded read "not recorded".',
+        "",
+        sections["at_cpu_time"],
+        "",
         *table("Success / completion at environment-step budgets", "at_env_steps"),
         *table("Iterations to a success threshold (seed-mean curve)", "to_threshold"),
         "## Figures",
@@ -300,12 +339,14 @@ def _report_md(
     return "\n".join(lines)
 
 
-def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
+def build_report(params: Params, data: Path, out: Path, repo: Path | None = None) -> dict[str, Any]:
     """Aggregate every run of ``params`` under ``data`` into the directory ``out``.
 
     ``out`` should be a fresh (staged) directory; this writes every file listed in the
     module docstring. Missing or partial runs are named in ``REPORT.md``, in
-    ``tables/runs.csv`` and in the returned summary's ``problems``.
+    ``tables/runs.csv`` and in the returned summary's ``problems``. ``repo``: the git
+    checkout that says whether a run's commit is recorded (default: the working
+    directory; without git, commits read "unknown").
 
     Returns:
         The contents of ``summary.json``, plus ``problems``: one line per absent or short
@@ -321,10 +362,13 @@ def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
     final = final_table(cells, rp.final_window, episodes)
     at_it = budget_table(cells, "iteration", rp.iteration_budgets, episodes)
     at_wall = budget_table(cells, "wall_time_s", rp.wall_time_budgets_s, episodes)
+    at_cpu = budget_table(cells, "cpu_time_s", rp.wall_time_budgets_s, episodes)
     at_env = budget_table(cells, "env_steps", rp.env_step_budgets, episodes)
     to_thr = threshold_table(cells, rp.success_thresholds)
     claims = check_claims(train, ablation, rp.final_window)
-    runs = _runs_table(cells)
+    provenance = run_provenance(cells, data, Path.cwd() if repo is None else repo)
+    flags = sharing_flags(provenance)
+    runs = _runs_table(cells, provenance)
     vae, library, absent = _stage_metrics(data, params)
     ceiling, no_ceiling = load_ceiling(data, params.scenarios.names)
 
@@ -334,9 +378,12 @@ def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
     problems += absent + no_ceiling + _copy_stage_figures(data, params, figures)
     expected = {c.spec.name: len(c.spec.seeds) for c in cells}
     sections = {
-        "final": final_markdown(final),
+        "final": final_markdown(final, flags) + "\n\n" + sharing_note(),
         "at_iterations": budget_markdown(at_it, final, "iteration", expected),
-        "at_wall_time": budget_markdown(at_wall, final, "wall_time_s", expected),
+        "at_wall_time": budget_markdown(at_wall, final, "wall_time_s", expected, flags)
+        + "\n\n"
+        + sharing_note(),
+        "at_cpu_time": budget_markdown(at_cpu, final, "cpu_time_s", expected),
         "at_env_steps": budget_markdown(at_env, final, "env_steps", expected),
         "to_threshold": threshold_markdown(to_thr, rp.success_thresholds),
         "claims": claims.to_markdown(index=False),
@@ -345,11 +392,14 @@ def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
         ),
         "library": library.to_markdown(index=False) if len(library) else "(no library metrics)",
         "vae": vae.round(4).to_markdown(index=False) if len(vae) else "(no VAE metrics)",
+        "runs": runs_markdown(runs),
+        "provenance": provenance_markdown(provenance, load_unrecorded(data)),
     }
     for name, frame in (
         ("final", final),
         ("at_iterations", at_it),
         ("at_wall_time", at_wall),
+        ("at_cpu_time", at_cpu),
         ("at_env_steps", at_env),
         ("to_threshold", to_thr),
         ("claims", claims),
@@ -360,9 +410,16 @@ def build_report(params: Params, data: Path, out: Path) -> dict[str, Any]:
     ):
         write_csv(frame.round(4) if name != "claims" else frame, tables / f"{name}.csv")
     protocol = protocol_line(params)
-    for name in ("final", "at_iterations", "at_wall_time", "at_env_steps", "to_threshold"):
+    for name in (
+        "final",
+        "at_iterations",
+        "at_wall_time",
+        "at_cpu_time",
+        "at_env_steps",
+        "to_threshold",
+    ):
         (tables / f"{name}.md").write_text(f"{protocol}\n\n{sections[name]}\n")
-    for name in ("claims", "ceiling"):
+    for name in ("claims", "ceiling", "runs"):
         (tables / f"{name}.md").write_text(sections[name] + "\n")
 
     if any(c.curves for c in train):

@@ -71,14 +71,16 @@ def value_at_budget(curve: pd.DataFrame, x: str, budget: float) -> dict[str, flo
 
     Args:
         curve: one seed's evaluations (``iteration``, ``wall_time_s``, metrics).
-        x: ``iteration`` (gradient steps), ``wall_time_s`` [s] or ``env_steps``.
+        x: ``iteration`` (gradient steps), ``wall_time_s`` [s], ``cpu_time_s`` [CPU s]
+            or ``env_steps``.
         budget: in the unit of ``x``.
 
     Returns:
         ``{success_rate, road_completion}`` of the last evaluation with ``x <= budget``,
-        or ``None`` when the run ended before ``budget``.
+        or ``None`` when the run ended before ``budget`` or its curve does not record
+        ``x`` (no such column, or NaN at its last evaluation).
     """
-    if curve[x].iloc[-1] < budget:
+    if x not in curve.columns or pd.isna(curve[x].iloc[-1]) or curve[x].iloc[-1] < budget:
         return None
     row = curve[curve[x] <= budget].iloc[-1]
     return {m: float(row[m]) for m in _METRICS}
@@ -87,16 +89,18 @@ def value_at_budget(curve: pd.DataFrame, x: str, budget: float) -> dict[str, flo
 def budget_table(
     cells: Sequence[CellRuns], x: str, budgets: Sequence[float], episodes: int
 ) -> pd.DataFrame:
-    """Mean and std over seeds at every budget of ``x`` (``iteration``, ``wall_time_s``
-    or ``env_steps``); each evaluation is over ``episodes`` episodes.
+    """Mean and std over seeds at every budget of ``x`` (``iteration``, ``wall_time_s``,
+    ``cpu_time_s`` or ``env_steps``); each evaluation is over ``episodes`` episodes.
 
     Returns:
         Rows ``kind, cell, scenario, method, budget, success_mean, success_std,
         success_lo, success_hi`` (Wilson, module docstring), ``completion_mean,
-        completion_std, seeds`` (seeds with a value at that budget).
+        completion_std, seeds`` (seeds with a value at that budget), ``recorded`` (seeds
+        whose curve records ``x``: curves made before CPU time was recorded lack it).
     """
     rows = []
     for runs in cells:
+        recorded = sum(x in c.columns and not pd.isna(c[x].iloc[-1]) for c in runs.curves.values())
         for b in budgets:
             vals = [v for c in runs.curves.values() if (v := value_at_budget(c, x, b))]
             rates = [v["success_rate"] for v in vals]
@@ -114,9 +118,16 @@ def budget_table(
                     "completion_mean": cm,
                     "completion_std": cs,
                     "seeds": len(vals),
+                    "recorded": recorded,
                 }
             )
     return pd.DataFrame(rows)
+
+
+def _last_recorded(runs: CellRuns, column: str) -> list[float]:
+    """Each loaded seed's last value of ``column``, for the seeds that record it."""
+    last = [c[column].iloc[-1] for c in runs.curves.values() if column in c.columns]
+    return [float(v) for v in last if not pd.isna(v)]
 
 
 def final_table(cells: Sequence[CellRuns], window: int, episodes: int) -> pd.DataFrame:
@@ -126,7 +137,9 @@ def final_table(cells: Sequence[CellRuns], window: int, episodes: int) -> pd.Dat
     Returns:
         Rows ``kind, cell, scenario, method, final_iteration`` (the last iteration all
         seeds reached), ``wall_time_s`` (seed-mean wall time of the whole run [s]),
-        ``env_steps`` (seed-mean simulator steps of the whole run),
+        ``env_steps`` (seed-mean simulator steps of the whole run), ``cpu_time_s``
+        (seed-mean process CPU seconds of the whole run, over the seeds that record it;
+        NaN when none does),
         ``success_mean, success_std, success_lo, success_hi`` (Wilson over the
         seeds x window x episodes), ``completion_mean, completion_std``,
         ``best_success`` (the best evaluation of the seed-mean curve), ``seeds``.
@@ -149,6 +162,7 @@ def final_table(cells: Sequence[CellRuns], window: int, episodes: int) -> pd.Dat
                 "env_steps": _mean_std(
                     [float(c["env_steps"].iloc[-1]) for c in runs.curves.values()]
                 )[0],
+                "cpu_time_s": _mean_std(_last_recorded(runs, "cpu_time_s"))[0],
                 "success_mean": sm,
                 "success_std": ss,
                 "success_lo": lo,

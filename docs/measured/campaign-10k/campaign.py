@@ -676,15 +676,22 @@ def adopt_main_setting(results: Path) -> list[Job]:
 
 
 def _same_run(a: Path, b: Path) -> bool:
-    """Whether two finished runs computed the same: equal ``metrics.json`` bytes and equal
-    ``curve.csv`` in every column but ``wall_time_s``, which times the machine."""
-    if (a / "metrics.json").read_bytes() != (b / "metrics.json").read_bytes():
+    """Whether two finished runs computed the same: equal ``metrics.json`` but for its
+    ``provenance`` (the commit and machine, which differ between campaigns), and equal
+    ``curve.csv`` in every column but ``wall_time_s`` and ``cpu_time_s``, which time the
+    machine."""
+
+    def metrics(run: Path) -> dict[str, object]:
+        m = json.loads((run / "metrics.json").read_text())
+        return {k: v for k, v in m.items() if k != "provenance"}
+
+    if metrics(a) != metrics(b):
         return False
 
+    clocks = ("wall_time_s", "cpu_time_s")
+
     def untimed(run: Path) -> list[dict[str, str]]:
-        return [
-            {k: v for k, v in r.items() if k != "wall_time_s"} for r in _rows(run / "curve.csv")
-        ]
+        return [{k: v for k, v in r.items() if k not in clocks} for r in _rows(run / "curve.csv")]
 
     return untimed(a) == untimed(b)
 
