@@ -3,8 +3,8 @@
     python docs/measured/campaign-c4/probes/sighted.py --scenario intersection \
         [--campaign docs/measured/campaign-c4 | --params P] [--seeds 100]
 
-The params are the campaign's (``campaign.py``'s overrides and its ``protocol.yaml`` on
-this tree's params.yaml), or the file ``P``.
+The params are the campaign's (params.yaml since issue 44, which is its protocol), or the
+file ``P``.
 
 The careful driver (:class:`taec.envs.scripted.CarefulDriver`) is the ceiling the report
 compares the learners against. It is privileged twice over: it reacts to every car on the
@@ -32,16 +32,12 @@ decision only, and every other car decides on the whole road as before.
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import sys
-import tempfile
 from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import yaml
 from tqdm import tqdm
 
 from taec.envs.preview import drive_episode
@@ -57,17 +53,12 @@ MEASURED = Path(__file__).resolve().parents[2]
 
 
 def campaign_params(results: Path) -> Params:
-    """The validated params of the campaign whose results are in ``results``."""
-    path = MEASURED / "campaign-10k" / "campaign.py"
-    spec = importlib.util.spec_from_file_location("campaign", path)
-    assert spec is not None and spec.loader is not None
-    campaign = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = campaign  # its dataclasses look their module up
-    spec.loader.exec_module(campaign)
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "params.yaml"
-        path.write_text(yaml.safe_dump(campaign.campaign_params(results), sort_keys=False))
-        return load_params(path)
+    """The validated params of the campaign whose results are in ``results``: the
+    repository's params.yaml, which is campaign-c4's protocol since issue 44 (the drift
+    test, tests/test_profiles.py, keeps the two equal). ``results`` names the campaign
+    for the output only."""
+    del results
+    return load_params(MEASURED.parents[1] / "params.yaml")
 
 
 def episode_outcomes(
