@@ -160,7 +160,10 @@ class RateTable:
             minutes, steps = rate.minutes, rate.env_steps_per_iteration or 0.0
         sim = steps * 1000 * SIM_MS_PER_STEP.get(spec.scenario, 10.0) / 60_000  # min per 1k
         learn = max(minutes - sim, 0.1 * minutes)
-        scale = _decisions_per_iteration(spec.method, params)
+        # the rows' own decisions per iteration: SAC's 1; PPO's batch / epochs shows in
+        # its env steps per iteration (one step a decision)
+        measured = steps if spec.method == "ppo" and steps > 0 else 1.0
+        scale = _decisions_per_iteration(spec.method, params) / measured
         return spec.iterations / 1000 * (learn + sim * scale)
 
     def run_disk_mb(self, kind: str, spec: RunSpec) -> float:
@@ -371,7 +374,7 @@ def make_plan(
             sp.minutes = rates.stage_minutes(name, params)
             sp.disk_mb = rates.stage_disk_mb(name)
         out.append(sp)
-    machines = sorted({r.machine for r in rates.rows.values()})
+    machines = sorted({r.machine.split(";")[0] for r in rates.rows.values()})
     return Plan(out, workers, "; ".join(machines))
 
 
@@ -427,7 +430,9 @@ def compare(
             f"{key:<30}{len(rows):>5}{e:>16.1f}{m:>16.1f}{m / e if e else float('nan'):>7.2f}"
         )
         method = key.split("/")[-1] if key.startswith("train/") else "taec"
-        one_per_decision = abs(_decisions_per_iteration(method, params) - 1) < 1e-9
+        one_per_decision = (
+            method == "ppo" or abs(_decisions_per_iteration(method, params) - 1) < 1e-9
+        )
         if update and one_per_decision:
             per_1k = sum(r[1] for r in rows) / sum(r[2] for r in rows) * 1000
             steps = sum(r[3] for r in rows) / len(rows)
