@@ -150,6 +150,7 @@ stages:
       - stages/ablation.py
       - taec/grid.py
       - taec/plan.py
+      - taec/profiles.py
       - taec/rates.csv
       - taec/methods
       - taec/envs

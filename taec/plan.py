@@ -176,8 +176,8 @@ class RateTable:
         base = stage.split("@", 1)[0]
         if base == "vae":
             t = stage.split("@", 1)[1].split("-")[0]
-            rate = self.rows.get(("stage", f"vae/T{t}")) or self.rows[("stage", "vae/T10")]
-            return rate.minutes * params.vae.epochs
+            vae = self.rows.get(("stage", f"vae/T{t}")) or self.rows[("stage", "vae/T10")]
+            return vae.minutes * params.vae.epochs
         if base in ("train", "ablation"):
             base = "collect"
         rate = self.rows.get(("stage", base))

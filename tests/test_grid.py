@@ -82,7 +82,9 @@ def test_cell_digest_changes_with_a_code_dep(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_grid_runs_every_cell_at_once_and_cells_collect_the_same_bytes(tmp_path: Path) -> None:
+def test_grid_runs_every_cell_at_once_and_cells_collect_the_same_bytes(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     params = _params()
     grid_root, alone_root = tmp_path / "grid", tmp_path / "alone"
     layout = _vaes(params, grid_root)
@@ -109,6 +111,15 @@ def test_grid_runs_every_cell_at_once_and_cells_collect_the_same_bytes(tmp_path:
         run_cell(gc.cell, params)  # collects: no process, no training
     assert {r.state for r in grid_runs(cells, params, layout)} == {"done"}
     assert run_grid(params, layout, DVC_YAML) == []  # nothing left to train
+    # DVC reruns a cell whose run did not change (a train cell tracks methods.ppo too):
+    # it reuses its output, the same bytes, and trains nothing
+    seed_dir = cells[1].cell.run_dir / "seed0"
+    before = {p: p.read_bytes() for p in seed_dir.rglob("*") if p.is_file()}
+    capsys.readouterr()
+    again = run_cell(cells[1].cell, params)
+    assert "1 of 1 seeds trained already" in capsys.readouterr().out
+    assert again[0].curve == pd.read_csv(seed_dir / "curve.csv").to_dict("records")
+    assert {p: p.read_bytes() for p in seed_dir.rglob("*") if p.is_file()} == before
 
     # the same cells, each training its own run one at a time
     one = _params(train__executor="sequential")

@@ -25,12 +25,14 @@ FLOORS = [
         "storage",
         "malloc",
         "provenance",
+        "profiles",
     ),
     ("skills",),  # paper III-A
     ("vae",),  # III-B
     ("envs",),
     ("recording",),
     ("methods",),  # III-C
+    ("grid", "plan"),  # every run of every cell at once, and the plan before it
     ("report",),
 ]
 """Bottom to top; a package may import its own floor's and lower floors' packages."""

@@ -283,7 +283,13 @@ def test_experiment_diff_workflow(repo: Path) -> None:
     )  # fmt: skip
     ran = sorted(line.split("'")[1] for line in r.stdout.splitlines() if "Running stage" in line)
     assert ran == sorted(
-        [f"train@{s}-{method}" for s in TINY["scenarios"]["names"]] + ["aggregate"]
+        [f"train@{s}-{method}" for s in TINY["scenarios"]["names"]] + ["aggregate", "grid"]
+    ), r.stdout
+    # the grid stage (it tracks every method's params) trains that method's runs only
+    trained = sorted(line.split()[1].rstrip(":") for line in r.stdout.splitlines()
+                     if line.startswith("done "))  # fmt: skip
+    assert trained == sorted(
+        f"{s}/{method}/seed{k}" for s in TINY["scenarios"]["names"] for k in TINY["train"]["seeds"]
     ), r.stdout
     dvc = [sys.executable, "-m", "dvc"]
     diff = _run([*dvc, "params", "diff", "HEAD", "g09"], repo).stdout

@@ -160,7 +160,8 @@ def finished_result(
     if output is not None:
         kept = load_output(output, run_key(spec, params), INLINE_RECORDINGS_BYTES)
         if kept is not None:
-            return RunResult(spec, *kept)
+            curve, metrics, kept_files = kept
+            return RunResult(spec, curve, metrics, dict(kept_files))
     if is_uri(spec.checkpoint_dir):
         return None
     ckpt, recordings = Path(spec.checkpoint_dir), Path(spec.recordings_location)
