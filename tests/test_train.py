@@ -26,6 +26,7 @@ from taec.methods.episodes import episode_seed
 from taec.methods.experiment import Cell, mean_curve, place_file, run_cell
 from taec.methods.run import METRICS_PROVENANCE, RunSpec, train_run
 from taec.params import Params
+from taec.provenance import code_provenance, commit_in_history
 from taec.recording import cli
 from taec.recording.session import RunRecordings
 from taec.vae.model import SkillVAE, VaeConfig
@@ -207,9 +208,9 @@ def test_executors_fan_out_two_seeds_like_sequential_runs(
     assert summary["seeds"] == [0, 1] and set(summary["per_seed"]) == {"seed0", "seed1"}
     # the driver's commit travels with the job; the worker adds its machine
     code = json.loads((tmp_path / "runs/seed0/metrics.json").read_text())["provenance"]
-    head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "HEAD"], capture_output=True)
-    if head.returncode == 0:  # a git checkout
-        assert code["commit"] == head.stdout.decode().strip()
+    if code_provenance(REPO)["commit"] is not None:  # a git checkout
+        # HEAD's or an ancestor's (a commit may land while the test runs)
+        assert commit_in_history(REPO, code["commit"]) and len(code["commit"]) == 40
         assert isinstance(code["dirty"], bool)
     assert code["cpu_model"] == json.loads(
         (tmp_path / "runs/seed1/timing.json").read_text()
