@@ -113,7 +113,14 @@ def summarise(results: list[RunResult]) -> dict[str, Any]:
         v = np.array([r.metrics[key] for r in results], dtype=np.float64)
         out[f"{key}_mean"] = round(float(v.mean()), 4)
         out[f"{key}_std"] = round(float(v.std()), 4)
-    out["per_seed"] = {f"seed{r.spec.seed}": r.metrics for r in results}
+    # each seed's figures; its provenance (strings) stays in the run's own metrics.json,
+    # and the cell names its commits once
+    out["per_seed"] = {
+        f"seed{r.spec.seed}": {k: v for k, v in r.metrics.items() if k != "provenance"}
+        for r in results
+    }
+    commits = {(r.metrics.get("provenance") or {}).get("commit") for r in results}
+    out["commits"] = sorted(c for c in commits if c)
     return out
 
 
