@@ -9,12 +9,15 @@
 # (taec/rates.csv, 2-4 runs at once), the 85.9-s generate + library of issue 45.
 #   make setup (fresh clone)                      ~3
 #   generate + library x 3 (params.yaml's space)  ~1.5
-#   vae x 6 (T = 1, 10, 20; z = 2, 5), 4 epochs   ~5-10
+#   vae x 6 (T = 1, 10, 20; z = 2, 5), 8 epochs   ~3-5 (measured in passing on
+#     2026-12-25, 40 epochs: T1_z5 6 s; T10_z2 3.0-4.1 s an epoch on a quiet machine)
 #   scenario x 3 (10 reference episodes each)     ~2
 #   grid: 15 train runs x 1k iterations (33 run-minutes)
-#         + 6 ablation runs x 500 (15 run-minutes), 2 at once   ~25
+#         + 6 ablation runs x 500 (15 run-minutes), 2 at once   ~25-30
 #   train x 15 + ablation x 6 cells, aggregate    ~3-5
-#   in all                                        ~40-47 (the budget: 60)
+#   in all                                        ~40-45 (the budget: 60)
+# `python -m taec.plan --profile quick` said 1.2 CPU-hours, ~0.8 h wall at 2 runs at
+# once, 0.4 GB, on 2026-12-25 (its rate table; make setup not included).
 # Recordings stay at params.yaml's: every evaluation episode, every 20th training one.
 
 train:
@@ -31,7 +34,7 @@ ablation:
 
 vae:
   latent_dims: [2, 5]      # z = 5 is the main model; 2 for the ablation's second latent
-  epochs: 4                # of 40: enough for decodable skills, not for the paper's ADE
+  epochs: 8                # of 40: T10_z2 was at val ADE 0.113 m at epoch 8, 0.104 at 40
 
 scenarios:
   preview_episodes: 2      # scripted episodes recorded per scenario (params.yaml: 10)
