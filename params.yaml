@@ -1,8 +1,9 @@
 # taec parameters: the protocol of the published results, campaign-c4's
-# (docs/measured/campaign-c4/params.yaml; tests/test_drift.py keeps the two equal). It is
-# the authors' code (REFERENCE §2b) except where a comment gives the reason: one SAC update
-# per decision from one env, 10k iterations, the authors' 10 m/s top speed. Profiles change
-# a few keys and run as DVC experiments (`make repro PROFILE=NAME`, profiles/*.yaml):
+# (docs/measured/campaign-c4/params.yaml; tests/test_drift.py keeps the two equal). It
+# follows the authors' code (REFERENCE §2b), their 10 m/s top speed included, except where
+# a comment gives the reason: one SAC update per decision from one env, 10k iterations, a
+# decoder that reads the latent itself. Profiles change a few keys and run as DVC
+# experiments (`make repro PROFILE=NAME`, profiles/*.yaml):
 # authors (their code's budgets: 100k iterations, 20 envs, 1 update per 50 decisions),
 # quick (the whole pipeline in under an hour) and smoke (what CI runs).
 # Every stage validates this file at start.
@@ -167,7 +168,7 @@ methods:
     buffer_size: 100000
     learning_starts: 0
     # One update per decision: the authors' 1 per 50 decisions from 20 envs needs 5M
-    # simulator steps per 10k-iteration run (REFERENCE §2b), weeks of this machine a grid
+    # simulator steps per 10k-iteration run (REFERENCE §2b), weeks of this machine for the grid
     train_freq: 1
     gradient_steps: 1
     ent_coef: 0.2
