@@ -19,13 +19,15 @@ from taec.layout import DataLayout, stage_parser
 from taec.methods.experiment import run_cell
 from taec.params import load_params_or_exit
 
+DVC_YAML = Path("dvc.yaml")
+"""The pipeline whose cell deps key the runs: DVC runs a stage at the repository root."""
+
 
 def main(argv: list[str] | None = None) -> int:
     """Run one ablation cell; returns the exit code (2 for invalid params or arguments)."""
     ap = stage_parser(__doc__)
     ap.add_argument("--horizon", type=int, required=True, help="skill horizon T [steps]")
     ap.add_argument("--latent", type=int, required=True, help="latent size")
-    ap.add_argument("--dvc-yaml", type=Path, default=Path("dvc.yaml"), help="for the run keys")
     args = ap.parse_args(argv)
     params = load_params_or_exit(args.params)
     ab, t, z = params.ablation, args.horizon, args.latent
@@ -38,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     layout = DataLayout(args.data)
     item = {"horizon": t, "latent": z}
-    digest = cell_digest(args.dvc_yaml, "ablation", item, params.model_dump(mode="json"))
+    digest = cell_digest(DVC_YAML, "ablation", item, params.model_dump(mode="json"))
     cell = ablation_cell(params, layout, t, z, digest)
     try:
         check_zip_input(layout.vae_model(t, z), f"dvc repro vae@{t}-{z}")

@@ -13,18 +13,19 @@ import os
 import sys
 from pathlib import Path
 
-from taec.plan import RateTable
-
 from taec.executor import ClusterUnreachable
 from taec.grid import run_grid
 from taec.layout import DataLayout, stage_parser
 from taec.params import load_params_or_exit
+from taec.plan import RateTable
+
+DVC_YAML = Path("dvc.yaml")
+"""The pipeline whose cell deps key the runs: DVC runs a stage at the repository root."""
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the grid; returns the exit code (2 for invalid params or an unreachable cluster)."""
     ap = stage_parser(__doc__)
-    ap.add_argument("--dvc-yaml", type=Path, default=Path("dvc.yaml"))
     args = ap.parse_args(argv)
     params = load_params_or_exit(args.params)
     rates = RateTable.load()
@@ -32,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
         run_grid(
             params,
             DataLayout(args.data),
-            args.dvc_yaml,
+            DVC_YAML,
             address=os.environ.get("RAY_ADDRESS", "local"),
             minutes=lambda run: (
                 rates.run_minutes(run.cell.kind, run.spec, params)

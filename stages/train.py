@@ -22,13 +22,15 @@ from taec.layout import DataLayout, stage_parser
 from taec.methods.experiment import run_cell
 from taec.params import load_params_or_exit
 
+DVC_YAML = Path("dvc.yaml")
+"""The pipeline whose cell deps key the runs: DVC runs a stage at the repository root."""
+
 
 def main(argv: list[str] | None = None) -> int:
     """Run one cell; returns the exit code (2 for invalid params or arguments)."""
     ap = stage_parser(__doc__)
     ap.add_argument("--scenario", required=True)
     ap.add_argument("--method", required=True)
-    ap.add_argument("--dvc-yaml", type=Path, default=Path("dvc.yaml"), help="for the run keys")
     args = ap.parse_args(argv)
     params = load_params_or_exit(args.params)
     if args.scenario not in params.scenarios.names:
@@ -47,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     layout, s, m = DataLayout(args.data), args.scenario, args.method
     t, z = params.vae.main_horizon, params.vae.main_latent_dim
     item = {"scenario": s, "method": m}
-    digest = cell_digest(args.dvc_yaml, "train", item, params.model_dump(mode="json"))
+    digest = cell_digest(DVC_YAML, "train", item, params.model_dump(mode="json"))
     cell = train_cell(params, layout, s, m, digest)
     if cell.vae_path is not None:
         try:

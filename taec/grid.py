@@ -66,7 +66,7 @@ class GridCell:
 
     def manifest(self, layout: DataLayout) -> Path:
         """``data/grid/<stage>.json``: the keys of the cell's trained runs."""
-        return layout.root / "grid" / f"{self.stage}.json"
+        return layout.grid_manifest(self.stage)
 
 
 @dataclass(frozen=True)

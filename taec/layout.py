@@ -78,6 +78,15 @@ class DataLayout:
         return self.root / "checkpoints" / "vae" / f"T{horizon}_z{latent}.pt"
 
     @property
+    def grid(self) -> Path:
+        """``data/grid/``: the grid stage's manifests, one per cell."""
+        return self.root / "grid"
+
+    def grid_manifest(self, stage: str) -> Path:
+        """``data/grid/<stage>.json`` (``train@highway-taec.json``): a cell's run keys."""
+        return self.grid / f"{stage}.json"
+
+    @property
     def report(self) -> Path:
         """The aggregate stage's directory (``REPORT.md``, tables, figures, plots)."""
         return self.root / "report"

@@ -199,11 +199,11 @@ def test_a_decoder_for_another_vehicle_is_refused(setting) -> None:  # type: ign
 
     p, vae, env = setting
     cfg = dataclasses.replace(
-        vae.config, bicycle=dataclasses.replace(vae.config.bicycle, speed_max_mps=10.0)
+        vae.config, bicycle=dataclasses.replace(vae.config.bicycle, speed_max_mps=15.0)
     )
     other = SkillVAE(cfg).eval()
     for method in ("taec", "flat_taec"):
-        with pytest.raises(ValueError, match=r"speed_max_mps 10.0 \(model\) vs 15.0 \(params\)"):
+        with pytest.raises(ValueError, match=r"speed_max_mps 15.0 \(model\) vs 10.0 \(params\)"):
             method_env(method, env, other, p)
     with pytest.raises(ValueError, match=r"dvc repro vae@10-5"):
         make_agent("taec", env, other, p, seed=0, device="cpu")

@@ -21,6 +21,7 @@ EXPECTED: dict[str, list[Path]] = {
     "library": [DATA.library(7)],
     "vae": [DATA.vae(7, 3)],
     "scenario": [DATA.scenario("roundabout")],
+    "grid": [DATA.grid],
     "train": [DATA.runs("highway", "sac"), DATA.train_summary("highway", "sac")],
     "ablation": [DATA.ablation(7, 3), DATA.ablation_summary(7, 3)],
     "aggregate": [DATA.report],
@@ -60,8 +61,15 @@ def test_the_vae_and_library_deps_are_the_layout_paths() -> None:
     assert lib == [str(DATA.raw_trajectories)]
     vae = [d.replace("${item.horizon}", "7") for d in _stages()["vae"]["deps"]]
     assert str(DATA.library(7) / "skills.parquet") in vae
-    train = _stages()["train"]["deps"][0]
+    manifest, train = _stages()["train"]["deps"][:2]
     assert train == "data/vae/T${vae.main_horizon}_z${vae.main_latent_dim}/model.pt"
+    # every cell depends on its grid manifest, where DataLayout puts it
+    assert manifest == "data/grid/train@${item.scenario}-${item.method}.json"
+    assert DATA.grid_manifest("train@highway-sac") == Path(
+        manifest.replace("${item.scenario}", "highway").replace("${item.method}", "sac")
+    )
+    ablation = _stages()["ablation"]["deps"][0].replace("${item.horizon}", "7")
+    assert Path(ablation.replace("${item.latent}", "3")) == DATA.grid_manifest("ablation@7-3")
     assert DATA.vae_model(10, 5) == Path("data/vae/T10_z5/model.pt")
 
 

@@ -26,7 +26,8 @@ CRUISE_MPS = 12.0
 
 @pytest.fixture(scope="module")
 def params() -> Params:
-    return load_params(REPO / "params.yaml")
+    p = load_params(REPO / "params.yaml")  # at 15 m/s: a 12 m/s cruise fits a 6 s wait
+    return p.model_copy(update={"vehicle": p.vehicle.model_copy(update={"speed_max_mps": 15.0})})
 
 
 def _returns(p: Params, scenario: str, reward: RewardParams | None = None) -> dict[str, float]:
@@ -137,7 +138,7 @@ def test_table_lists_every_outcome_and_scenario(params: Params) -> None:
 
 
 def test_main_prints_the_table(capsys: pytest.CaptureFixture[str]) -> None:
-    argv = [str(REPO / "params.yaml"), "--route", "roundabout=90", "--cruise", "12"]
+    argv = [str(REPO / "params.yaml"), "--route", "roundabout=90", "--cruise", "10"]
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "roundabout (90 m, 25 s)" in out

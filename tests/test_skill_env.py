@@ -21,7 +21,8 @@ def _params(duration_s: float = 30.0) -> Params:
     p = load_params(REPO / "params.yaml")
     hw = p.scenarios.highway.model_copy(update={"duration_s": duration_s})
     sc = p.scenarios.model_copy(update={"traffic_density": 0.0, "highway": hw})
-    return p.model_copy(update={"scenarios": sc})
+    veh = p.vehicle.model_copy(update={"speed_max_mps": 15.0})  # the limits these tests drive
+    return p.model_copy(update={"scenarios": sc, "vehicle": veh})
 
 
 def _vae(p: Params) -> SkillVAE:
