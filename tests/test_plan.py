@@ -63,3 +63,33 @@ def test_compare_on_the_campaign_the_rates_came_from_is_one() -> None:
     last = text.splitlines()[-1].split()
     assert last[0] == "all" and last[1] == "81"
     assert abs(float(last[-1]) - 1.0) < 0.01, text
+
+
+def test_compare_update_writes_the_measured_rates(tmp_path: Path) -> None:
+    table = tmp_path / "rates.csv"
+    table.write_bytes((REPO / "taec/rates.csv").read_bytes())
+    rates = RateTable.load(table)
+    rates.rows[("run", "train/highway/sac")].minutes = 99.0  # a wrong estimate
+    params = load_params(REPO / "params.yaml")
+    text = compare(params, DataLayout(C4), REPO / "dvc.yaml", rates, update=True)
+    assert f"updated {table}" in text
+    row = RateTable.load(table).rows[("run", "train/highway/sac")]
+    assert abs(row.minutes - 2.2) < 0.05 and row.runs == 3  # campaign-c4's 3 seeds
+    assert row.source.startswith("taec.plan compare --update: wall time")  # no CPU time
+
+
+def test_the_status_names_a_checkpointed_run_partial(tmp_path: Path) -> None:
+    from taec.grid import grid_cells, grid_runs
+
+    params = load_params(REPO / "params.yaml")
+    layout = DataLayout(tmp_path / "data")
+    cells = [c for c in grid_cells(params, layout, REPO / "dvc.yaml") if c.cell.vae_path is None]
+    ckpt = cells[0].cell.checkpoint_root / "seed1"
+    ckpt.mkdir(parents=True)
+    (ckpt / "state.json").write_text('{"iterations": 3000}')
+    runs = grid_runs(cells[:1], params, layout)
+    assert [(r.spec.seed, r.state, r.resume_iteration) for r in runs] == [
+        (0, "todo", 0),
+        (1, "partial", 3000),
+        (2, "todo", 0),
+    ]
