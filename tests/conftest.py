@@ -6,7 +6,10 @@ oversubscribe a 2-core machine when a test also runs a stage in a subprocess.
 
 from __future__ import annotations
 
+import os
 import secrets
+import tempfile
+from pathlib import Path
 
 import pytest
 import torch
@@ -23,13 +26,17 @@ def tiny_params() -> Params:
     return Params.model_validate(tiny_dict())
 
 
+_RAY_TOKEN = Path(tempfile.mkdtemp(prefix="taec-ray-")) / "auth_token"
+_RAY_TOKEN.write_text(secrets.token_hex(32))
+os.environ.setdefault("RAY_AUTH_TOKEN_PATH", str(_RAY_TOKEN))
+"""One Ray token for the whole test session: Ray 2.61's ``ray start`` refuses to start
+without one (token authentication is on by default), every client needs the same, and a
+process keeps the first token it reads, so the private clusters that ``ray.init`` starts
+and the tests' own clusters must share it. Set before any test imports Ray."""
+
+
 @pytest.fixture
-def ray_token(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> str:
-    """A Ray cluster token for a test's own cluster: Ray 2.61's ``ray start`` refuses to
-    start without one (token authentication is on by default), and every client needs
-    the same. Written to a temporary file that ``RAY_AUTH_TOKEN_PATH`` names, here and in
-    the processes the test starts; returns the path."""
-    path = tmp_path_factory.mktemp("ray") / "auth_token"
-    path.write_text(secrets.token_hex(32))
-    monkeypatch.setenv("RAY_AUTH_TOKEN_PATH", str(path))
-    return str(path)
+def ray_token() -> str:
+    """The session's Ray token file (``RAY_AUTH_TOKEN_PATH``, above), for a test that
+    starts a cluster of its own."""
+    return os.environ["RAY_AUTH_TOKEN_PATH"]

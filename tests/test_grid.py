@@ -122,7 +122,7 @@ def test_grid_runs_every_cell_at_once_and_cells_collect_the_same_bytes(
     assert {p: p.read_bytes() for p in seed_dir.rglob("*") if p.is_file()} == before
 
     # the same cells, each training its own run one at a time
-    one = _params(train__executor="sequential")
+    one = _params(train__workers=1)  # one run at a time, each in its own process
     for gc in grid_cells(one, alone, DVC_YAML):
         run_cell(gc.cell, one)
     for gc, ref in zip(cells, grid_cells(one, alone, DVC_YAML), strict=True):

@@ -130,7 +130,7 @@ class RunResult:
 def run_fingerprint(spec: RunSpec, params: Params) -> str:
     """Hash of everything that determines a run except its budget and where it runs: of
     ``methods`` only what the run's method reads (:func:`method_inputs`)."""
-    where = {"seeds", "executor", "cpus_per_run", "max_retries", "storage", "iterations"}
+    where = {"seeds", "executor", "cpus_per_run", "workers", "max_retries", "storage", "iterations"}
     train = params.train.model_dump(exclude=where)
     blob = {
         "spec": [spec.scenario, spec.method, spec.seed],
