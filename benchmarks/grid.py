@@ -2,7 +2,9 @@
 with 2, in the same process, on fresh data roots. Prints each grid's wall time, their
 ratio, and how many runs were in flight together (from the runs' ``timing.json``).
 
-Usage: ``PYTHONPATH=. python benchmarks/grid.py [--profile smoke] [--workers 1 2]``
+Usage: ``PYTHONPATH=. python benchmarks/grid.py [--profile smoke] [--workers 1 2]
+[--seeds 0 1]`` (the smoke profile's 3 runs bound the 2-worker ratio at 2/3; ``--seeds``
+gives every cell more).
 Time it alone on the machine: the ratio is only fair when nothing else takes the cores.
 """
 
@@ -57,8 +59,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--profile", default="smoke")
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--seeds", type=int, nargs="+", default=None, help="train and ablation")
     a = ap.parse_args()
     base = resolve_profile(a.profile, REPO / "params.yaml", REPO / "profiles")
+    if a.seeds is not None:  # the smoke profile has 3 runs: 2 workers take 2/3 at best
+        base["train"]["seeds"] = base["ablation"]["seeds"] = a.seeds
     walls = {}
     for w in a.workers:
         p = Params.model_validate(
