@@ -11,29 +11,19 @@ Time it alone on the machine: the ratio is only fair when nothing else takes the
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 import time
 from pathlib import Path
 
 import torch
 
-from taec.grid import run_grid
+from taec.grid import most_in_flight, run_grid
 from taec.layout import DataLayout
 from taec.params import Params
 from taec.profiles import resolve_profile
 from taec.vae.model import SkillVAE, VaeConfig
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-def _most_at_once(spans: list[tuple[float, float]]) -> int:
-    events = sorted([(s, 1) for s, _ in spans] + [(e, -1) for _, e in spans])
-    most = now = 0
-    for _, step in events:
-        now += step
-        most = max(most, now)
-    return most
 
 
 def grid_once(params: Params, root: Path) -> tuple[float, int, int]:
@@ -49,9 +39,7 @@ def grid_once(params: Params, root: Path) -> tuple[float, int, int]:
     t0 = time.perf_counter()
     results = run_grid(params, layout, REPO / "dvc.yaml")
     wall = time.perf_counter() - t0
-    spans = [json.loads(r.files["timing.json"]) for r in results]  # type: ignore[arg-type]
-    most = _most_at_once([(s["started_unix_s"], s["finished_unix_s"]) for s in spans])
-    return wall, len(results), most
+    return wall, len(results), most_in_flight(results)
 
 
 def main() -> None:

@@ -50,6 +50,7 @@ __all__ = [
     "grid_runs",
     "run_grid",
     "write_manifests",
+    "most_in_flight",
 ]
 
 _INTERPOLATION = re.compile(r"\$\{([^}]+)\}")
@@ -343,6 +344,20 @@ def run_grid(
         progress.close()
     write_manifests(cells, runs, layout)
     return results
+
+
+def most_in_flight(results: list[RunResult]) -> int:
+    """The most of ``results``' runs that were training at one moment, from their
+    ``timing.json`` (``started_unix_s``, ``finished_unix_s``: the last segment of each)."""
+    spans = [json.loads(bytes(r.files["timing.json"])) for r in results]  # type: ignore[arg-type]
+    events = sorted(
+        [(s["started_unix_s"], 1) for s in spans] + [(s["finished_unix_s"], -1) for s in spans]
+    )
+    most = now = 0
+    for _, step in events:
+        now += step
+        most = max(most, now)
+    return most
 
 
 def _cores() -> int:

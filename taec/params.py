@@ -1004,6 +1004,20 @@ class _UniqueKeyLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+def validate_mapping(raw: dict[str, Any], source: str) -> Params:
+    """``raw`` (a params mapping read from ``source``) as a validated :class:`Params`;
+    raises :class:`ParamsError` with one line naming the first bad key and what it
+    accepts (and how many more problems there are)."""
+    try:
+        return Params.model_validate(raw)
+    except ValidationError as e:
+        errs = e.errors()
+        line = _one_line(errs[0], source)
+        if len(errs) > 1:
+            line += f" (and {len(errs) - 1} more problem{'s' if len(errs) > 2 else ''})"
+        raise ParamsError(line) from None
+
+
 def load_params(path: str | Path = "params.yaml") -> Params:
     """Parse and validate ``path``; raise :class:`ParamsError` with one line on any problem."""
     path = Path(path)
@@ -1025,14 +1039,7 @@ def load_params(path: str | Path = "params.yaml") -> Params:
         raise ParamsError(f"{source}: not valid YAML ({first})") from e
     if not isinstance(raw, dict):
         raise ParamsError(f"{source}: the top level must be a mapping of sections")
-    try:
-        params = Params.model_validate(raw)
-    except ValidationError as e:
-        errs = e.errors()
-        line = _one_line(errs[0], source)
-        if len(errs) > 1:
-            line += f" (and {len(errs) - 1} more problem{'s' if len(errs) > 2 else ''})"
-        raise ParamsError(line) from None
+    params = validate_mapping(raw, source)
     missing = _missing_keys(params.model_dump(mode="json"), raw)
     if missing:
         more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""

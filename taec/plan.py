@@ -34,6 +34,7 @@ from typing import Any
 from taec.layout import DataLayout
 from taec.methods.run import RunSpec
 from taec.params import Params
+from taec.provenance import machine_provenance
 
 __all__ = ["RATES", "Rate", "RateTable", "StagePlan", "Plan", "make_plan", "stage_names"]
 
@@ -422,7 +423,7 @@ def compare(
     lines = [f"{'group':<30}{'runs':>5}{'estimate [min]':>16}{'measured [min]':>16}{'ratio':>7}"]
     tot_e = tot_m = 0.0
     n = 0
-    cpu = _cpu_model()
+    cpu = machine_provenance()["cpu_model"] or "CPU model unknown"
     for key, rows in sorted(groups.items()):
         e, m = sum(r[0] for r in rows), sum(r[1] for r in rows)
         tot_e, tot_m, n = tot_e + e, tot_m + m, n + len(rows)
@@ -454,19 +455,6 @@ def compare(
     if update:
         lines.append(f"updated {rates.save()}")
     return "\n".join(lines)
-
-
-def _cpu_model() -> str:
-    """This machine's CPU model (/proc/cpuinfo), or what ``platform`` says."""
-    import platform
-
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def _workers(params: Params) -> int:

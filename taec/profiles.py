@@ -46,16 +46,14 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pydantic import ValidationError
 
 # The params loader's private helpers: a profile is validated exactly as params.yaml is.
 from taec.params import (
-    Params,
     ParamsError,
     _missing_keys,
-    _one_line,
     _UniqueKeyLoader,
     load_params,
+    validate_mapping,
 )
 
 __all__ = [
@@ -163,13 +161,9 @@ def merge(
 def _validated(raw: dict[str, Any], source: str) -> dict[str, Any]:
     """``raw`` validated as :func:`taec.params.load_params` validates a file."""
     try:
-        params = Params.model_validate(raw)
-    except ValidationError as e:
-        errs = e.errors()
-        line = _one_line(errs[0], source)
-        if len(errs) > 1:
-            line += f" (and {len(errs) - 1} more problem{'s' if len(errs) > 2 else ''})"
-        raise ProfileError(line) from None
+        params = validate_mapping(raw, source)
+    except ParamsError as e:
+        raise ProfileError(str(e)) from None
     dump = params.model_dump(mode="json")
     missing = _missing_keys(dump, raw)
     if missing:

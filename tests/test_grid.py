@@ -17,7 +17,7 @@ import pytest
 import torch
 
 from taec.curves import CLOCK_COLUMNS
-from taec.grid import cell_digest, grid_cells, grid_runs, run_grid
+from taec.grid import cell_digest, grid_cells, grid_runs, most_in_flight, run_grid
 from taec.layout import DataLayout
 from taec.methods.experiment import run_cell
 from taec.params import Params
@@ -101,9 +101,7 @@ def test_grid_runs_every_cell_at_once_and_cells_collect_the_same_bytes(
     trained = run_grid(params, layout, DVC_YAML)
     assert len(trained) == 3
     # two workers: runs of different cells were in flight together
-    spans = [json.loads(r.files["timing.json"]) for r in trained]  # type: ignore[arg-type]
-    starts = sorted(s["started_unix_s"] for s in spans)
-    assert starts[1] < min(s["finished_unix_s"] for s in spans)
+    assert most_in_flight(trained) == 2
     assert {r.state for r in grid_runs(cells, params, layout)} == {"finished"}
     for gc in cells:
         manifest = json.loads(gc.manifest(layout).read_text())
@@ -152,16 +150,6 @@ def test_grid_runs_every_cell_at_once_and_cells_collect_the_same_bytes(
     unread = _params(methods__ppo__lr=0.001)
     states = {r.state for r in grid_runs(grid_cells(unread, layout, DVC_YAML), unread, layout)}
     assert states == {"done"}
-
-
-def _most_at_once(spans: list[tuple[float, float]]) -> int:
-    """The most intervals ``(start, end)`` that hold one moment in common."""
-    events = sorted([(s, 1) for s, _ in spans] + [(e, -1) for _, e in spans])
-    most = now = 0
-    for _, step in events:
-        now += step
-        most = max(most, now)
-    return most
 
 
 @pytest.fixture
@@ -216,8 +204,7 @@ def test_on_a_four_cpu_cluster_four_runs_are_in_flight_at_once(
     layout = _vaes(params, tmp_path / "data")
     trained = run_grid(params, layout, DVC_YAML, address=four_cpus)
     assert len(trained) == 5  # 2 cells x 2 seeds, and the ablation's seed
-    spans = [json.loads(r.files["timing.json"]) for r in trained]  # type: ignore[arg-type]
-    assert _most_at_once([(s["started_unix_s"], s["finished_unix_s"]) for s in spans]) == 4
+    assert most_in_flight(trained) == 4
     for gc in grid_cells(params, layout, DVC_YAML):  # the cells collect through storage
         run_cell(gc.cell, params, address=four_cpus)
     assert {r.state for r in grid_runs(grid_cells(params, layout, DVC_YAML), params, layout)} == {
