@@ -15,6 +15,7 @@ import os
 import shutil
 import subprocess
 import sys
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -44,6 +45,15 @@ SMOKE_PROFILE = REPO / "profiles" / "smoke.yaml"
 TINY: dict[str, Any] = resolve_profile(SMOKE_PROFILE, REPO / "params.yaml", REPO / "profiles")
 """The smoke profile, resolved: params.yaml with ``profiles/smoke.yaml`` merged over it,
 every key spelled out (a params file must list them all)."""
+
+
+def leaves(d: Mapping[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:
+    """Every leaf of a nested mapping as ``("a.b.c", value)``; an empty mapping is a leaf."""
+    for k, v in d.items():
+        if isinstance(v, Mapping) and v:
+            yield from leaves(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
 
 
 def tiny_dict() -> dict[str, Any]:

@@ -3,13 +3,12 @@ committed beside them (docs/measured/campaign-c4/params.yaml), key by key."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
 from typing import Any
 
 import yaml
 
 from taec.params import Params, load_params
-from tests.helpers import REPO
+from tests.helpers import REPO, leaves
 
 PUBLISHED = REPO / "docs/measured/campaign-c4/params.yaml"
 """The params every run of the published tables was made with (README, campaign-c4)."""
@@ -29,14 +28,6 @@ ADDED_SINCE = {
 filled into the published file where it lacks them (a key it holds is compared as is)."""
 
 
-def _leaves(d: Mapping[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:
-    for k, v in d.items():
-        if isinstance(v, Mapping) and v:
-            yield from _leaves(v, f"{prefix}{k}.")
-        else:
-            yield f"{prefix}{k}", v
-
-
 def _with_added_keys(raw: dict[str, Any]) -> dict[str, Any]:
     for key, value in ADDED_SINCE.items():
         node = raw
@@ -48,7 +39,7 @@ def _with_added_keys(raw: dict[str, Any]) -> dict[str, Any]:
 
 
 def _differences(ours: dict[str, Any], published: dict[str, Any]) -> list[str]:
-    a, b = dict(_leaves(ours)), dict(_leaves(published))
+    a, b = dict(leaves(ours)), dict(leaves(published))
     return [
         f"{k}: params.yaml {a.get(k, '<absent>')!r}, published {b.get(k, '<absent>')!r}"
         for k in sorted(set(a) | set(b))
@@ -70,8 +61,8 @@ def test_params_yaml_is_the_published_protocol() -> None:
 
 
 def test_the_added_keys_are_new_and_neutral() -> None:
-    published = dict(_leaves(yaml.safe_load(PUBLISHED.read_text())))
-    ours = dict(_leaves(load_params(REPO / "params.yaml").model_dump(mode="json")))
+    published = dict(leaves(yaml.safe_load(PUBLISHED.read_text())))
+    ours = dict(leaves(load_params(REPO / "params.yaml").model_dump(mode="json")))
     assert not set(ADDED_SINCE) & set(published), "the published file has them: compare them"
     assert {k: ours[k] for k in ADDED_SINCE} == ADDED_SINCE
 

@@ -8,7 +8,6 @@ import shlex
 import shutil
 import subprocess
 import sys
-from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +27,7 @@ from taec.profiles import (
     restore_base,
     run_profile,
 )
-from tests.helpers import REPO, SMOKE_PROFILE, TINY, write_params
+from tests.helpers import REPO, SMOKE_PROFILE, TINY, leaves, write_params
 
 PARAMS = REPO / "params.yaml"
 PROFILES = REPO / "profiles"
@@ -47,14 +46,6 @@ def _error(tmp_path: Path, body: dict[str, Any]) -> str:
     return str(e.value)
 
 
-def _leaves(d: Mapping[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:
-    for k, v in d.items():
-        if isinstance(v, Mapping) and v:
-            yield from _leaves(v, f"{prefix}{k}.")
-        else:
-            yield f"{prefix}{k}", v
-
-
 def test_the_three_profiles_are_files() -> None:
     assert {"authors", "quick", "smoke"} <= set(profile_names(PROFILES))
 
@@ -67,7 +58,7 @@ def test_each_profile_resolves_to_valid_params(name: str, tmp_path: Path) -> Non
 
 @pytest.mark.parametrize("name", ["authors", "quick", "smoke"])
 def test_no_profile_holds_an_empty_mapping(name: str) -> None:
-    empty = [k for k, v in _leaves(load_profile(PROFILES / f"{name}.yaml")) if v == {}]
+    empty = [k for k, v in leaves(load_profile(PROFILES / f"{name}.yaml")) if v == {}]
     assert not empty, empty
 
 
@@ -184,7 +175,7 @@ def test_dvc_applies_the_flags_to_the_resolved_params(name: str, tmp_path: Path)
     apply_overrides(target, tokens[1::2])
     got = load_params(target).model_dump(mode="json")
     want = resolve_profile(name, PARAMS, PROFILES)
-    assert [k for k, v in _leaves(want) if dict(_leaves(got)).get(k) != v] == []
+    assert [k for k, v in leaves(want) if dict(leaves(got)).get(k) != v] == []
     assert got == want
 
 
