@@ -1,24 +1,24 @@
 # The quick profile: the whole pipeline, every stage kind of dvc.yaml (generate, 3
 # libraries, 6 VAEs, 3 scenarios, the grid of 15 train and 6 ablation runs, their cells,
-# aggregate), in under an hour on this 2-core machine. It shows the pipeline working; it
+# aggregate), in under half an hour on this 2-core machine. It shows the pipeline working; it
 # is not a reproduction (params.yaml's runs are 10x longer, on 3 seeds).
 #   make repro PROFILE=quick    # dvc exp run -n quick with these keys; dvc exp show lists it
 #
-# ESTIMATE, not measured (to be measured from a fresh clone): minutes on this VM, with
-# the grid stage running 2 runs at once. Rates: campaign-c4's minutes per 1k iterations
-# (taec/rates.csv, 2-4 runs at once), the 85.9-s generate + library of issue 45.
-#   make setup (fresh clone)                      ~3
-#   generate + library x 3 (params.yaml's space)  ~1.5
-#   vae x 6 (T = 1, 10, 20; z = 2, 5), 8 epochs   ~3-5 (measured in passing on
-#     2026-12-25, 40 epochs: T1_z5 6 s; T10_z2 3.0-4.1 s an epoch on a quiet machine)
-#   scenario x 3 (10 reference episodes each)     ~2
-#   grid: 15 train runs x 1k iterations (33 run-minutes)
-#         + 6 ablation runs x 500 (15 run-minutes), 2 at once   ~25-30
-#   train x 15 + ablation x 6 cells, aggregate    ~3-5
-#   in all                                        ~40-45 (the budget: 60)
-# `python -m taec.plan --profile quick` said 1.2 CPU-hours, ~0.8 h wall at 2 runs at
-# once, 0.4 GB, on 2026-12-25 (its rate table; make setup not included).
-# Recordings stay at params.yaml's: every evaluation episode, every 20th training one.
+# MEASURED from a fresh clone at 1e5aaa8 on 2026-12-25, alone on this 2-core VM (AMD
+# EPYC): `make repro PROFILE=quick` took 1403 s (23.4 min), rc 0, make setup included
+# (106 s); timeline in docs/measured/quick-44/timeline.txt:
+#   make setup (fresh clone)                      1.8 min
+#   plan + profile check                          0.3
+#   generate + library x 3                        0.7
+#   vae x 6 (T = 1, 10, 20; z = 2, 5), 8 epochs   6.2
+#   scenario x 3 (10 reference episodes each)     1.3
+#   grid: 15 train runs x 1k + 6 ablation x 500, 2 at once   11.1
+#   train x 15 + ablation x 6 cells               1.8
+#   aggregate                                     0.1
+# Before it, `python -m taec.plan --profile quick` said 1.2 CPU-hours, ~0.8 h wall at 2
+# runs at once and 0.4 GB (it wrote 446 MB): its run rates are campaign-c4's wall time
+# beside 2-4 runs on a slower day; the runs took 0.40x their estimate
+# (docs/measured/quick-44/compare.txt).
 
 train:
   seeds: [0]               # one seed: the grid's 21 runs, 2 at once

@@ -76,7 +76,7 @@ train:
 ablation:
   scenario: roundabout
   horizons: [10]
-  latent_dims: [2]
+  latent_dims: [2, 5]     # two ablation cells, so the grid has 4 runs to share between 2 workers
   seeds: [0]
   iterations: 20
 

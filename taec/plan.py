@@ -173,16 +173,22 @@ class RateTable:
         return (rate.disk_mb if rate else 9.0) * spec.iterations / 1000
 
     def stage_minutes(self, stage: str, params: Params) -> float:
-        """Expected minutes of a stage that is not a run: per stage, or per VAE epoch."""
-        base = stage.split("@", 1)[0]
-        if base == "vae":
-            t = stage.split("@", 1)[1].split("-")[0]
-            vae = self.rows.get(("stage", f"vae/T{t}")) or self.rows[("stage", "vae/T10")]
-            return vae.minutes * params.vae.epochs
-        if base in ("train", "ablation"):
-            base = "collect"
-        rate = self.rows.get(("stage", base))
-        return rate.minutes if rate else 1.0
+        """Expected minutes of a stage that is not a run: its row's minutes per stage, per
+        VAE epoch (``vae.epochs``) or per reference episode of a scenario stage
+        (``scenarios.reference_episodes``)."""
+        base, _, item = stage.partition("@")
+        key = {"vae": f"vae/T{item.split('-')[0]}", "train": "collect", "ablation": "collect"}
+        rate = self.rows.get(("stage", key.get(base, base))) or self.rows.get(("stage", base))
+        if rate is None and base == "vae":
+            rate = self.rows.get(("stage", "vae/T10"))
+        if rate is None:
+            return 1.0
+        per = {"epoch": params.vae.epochs, "reference episode": params.scenarios.reference_episodes}
+        return rate.minutes * per.get(rate.per, 1)
+
+    def row_per(self, key: str) -> str:
+        """What a stage row's minutes are per (``stage``, ``epoch``, ``reference episode``)."""
+        return self.rows[("stage", key)].per
 
     def stage_disk_mb(self, stage: str) -> float:
         """Expected disk of a stage's outputs [MB]."""

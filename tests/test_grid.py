@@ -29,7 +29,7 @@ DVC_YAML = REPO / "dvc.yaml"
 
 
 def _params(**changes: object) -> Params:
-    """Two train cells (roundabout TaEc-RL and SAC-constant) and one ablation cell."""
+    """Two train cells (roundabout TaEc-RL and SAC-constant) and two ablation cells."""
     d = tiny_dict()
     d["train"].update(executor="local", workers=2)
     d["recording"]["train_every_episodes"] = 0
@@ -96,10 +96,11 @@ def test_grid_runs_every_cell_at_once_and_cells_collect_the_same_bytes(
         "train@roundabout-taec",
         "train@roundabout-sac_constant",
         "ablation@10-2",
+        "ablation@10-5",
     ]
     assert {r.state for r in grid_runs(cells, params, layout)} == {"todo"}
     trained = run_grid(params, layout, DVC_YAML)
-    assert len(trained) == 3
+    assert len(trained) == 4
     # two workers: runs of different cells were in flight together
     assert most_in_flight(trained) == 2
     assert {r.state for r in grid_runs(cells, params, layout)} == {"finished"}

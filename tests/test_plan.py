@@ -93,3 +93,14 @@ def test_the_status_names_a_checkpointed_run_partial(tmp_path: Path) -> None:
         (1, "partial", 3000),
         (2, "todo", 0),
     ]
+
+
+def test_a_scenario_stage_scales_with_its_reference_episodes() -> None:
+    rates = RateTable.load()
+    params = load_params(REPO / "params.yaml")
+    fewer = params.model_copy(
+        update={"scenarios": params.scenarios.model_copy(update={"reference_episodes": 10})}
+    )
+    assert rates.row_per("scenario") == "reference episode"
+    full, small = (rates.stage_minutes("scenario@highway", p) for p in (params, fewer))
+    assert abs(full / small - params.scenarios.reference_episodes / 10) < 1e-9
