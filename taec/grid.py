@@ -249,12 +249,17 @@ class GridProgress:
     finished run prints its success at its last evaluation."""
 
     def __init__(
-        self, runs: list[GridRun], workers: int, minutes: Callable[[GridRun], float]
+        self,
+        runs: list[GridRun],
+        workers: int,
+        minutes: Callable[[GridRun], float],
+        sees_starts: bool = True,
     ) -> None:
         self.left = {r.spec.label: r for r in runs}
         self.running: dict[str, float] = {}
         self.workers, self.minutes = max(1, workers), minutes
         self.done = 0
+        self.sees_starts = sees_starts  # Ray schedules its tasks out of this process's sight
         self.bar = tqdm(total=len(runs), desc="grid", unit="run", dynamic_ncols=True)
         self._refresh()
 
@@ -269,11 +274,11 @@ class GridProgress:
         return left / self.workers
 
     def _refresh(self) -> None:
-        waiting = len(self.left) - len(self.running)
-        self.bar.set_postfix_str(
-            f"running {len(self.running)}, left {waiting}, ~{self._eta_min():.0f} min to go",
-            refresh=True,
-        )
+        # a worker takes its next run before this thread hears the last one finished
+        running = min(len(self.running), self.workers)
+        waiting = len(self.left) - running
+        now = f"running {running}, left {waiting}" if self.sees_starts else f"left {waiting}"
+        self.bar.set_postfix_str(f"{now}, ~{self._eta_min():.0f} min to go", refresh=True)
 
     def started(self, spec: RunSpec) -> None:
         """Note ``spec`` as running."""
@@ -325,7 +330,7 @@ def run_grid(
     workers = params.train.workers or max(1, _cores() // params.train.cpus_per_run)
     if executor == "sequential":
         workers = 1
-    progress = GridProgress(todo, workers, minutes or (lambda r: 1.0))
+    progress = GridProgress(todo, workers, minutes or (lambda r: 1.0), executor != "ray")
     try:
         results = run_jobs(
             train_run,

@@ -4,6 +4,7 @@ collecting them with the bytes a run of their own writes, and only changed runs 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import os
 import shutil
@@ -211,3 +212,28 @@ def test_on_a_four_cpu_cluster_four_runs_are_in_flight_at_once(
     assert {r.state for r in grid_runs(grid_cells(params, layout, DVC_YAML), params, layout)} == {
         "done"
     }
+
+
+def test_the_progress_line_counts_runs_and_prints_each_finished_one(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from taec.grid import GridCell, GridProgress, GridRun, train_cell
+    from taec.methods.run import RunResult
+
+    params = _params()
+    cell = train_cell(params, DataLayout(Path("/nonexistent")), "roundabout", "sac_constant")
+    gc = GridCell("train", "train@roundabout-sac_constant", cell)
+    specs = cell.specs()
+    specs = [specs[0], dataclasses.replace(specs[0], seed=1, label="roundabout/sac_constant/seed1")]
+    runs = [GridRun(gc, s, "k", "todo") for s in specs]
+    progress = GridProgress(runs, workers=1, minutes=lambda r: 10.0)
+    assert "running 0, left 2, ~20 min to go" in progress.bar.postfix
+    progress.started(specs[0])
+    progress.started(specs[1])  # a worker's next run, before the first one's result is in
+    assert "running 1, left 1" in progress.bar.postfix
+    metrics = {"last_success_rate": 0.85, "last_road_completion": 0.9, "last_iteration": 10_000}
+    progress.finished(RunResult(specs[0], [], metrics))
+    progress.close()
+    assert progress.bar.n == 1 and "left 0" in progress.bar.postfix
+    out = capsys.readouterr().out
+    assert f"done {specs[0].label}: success 0.85, completion 0.90 at iteration 10000" in out
