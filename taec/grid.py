@@ -92,21 +92,22 @@ class GridRun:
         return f"ablation/{c.run_dir.name}/seed{self.spec.seed}"
 
 
-def _lookup(doc: dict[str, Any], dotted: str) -> Any:
+def lookup(doc: dict[str, Any], dotted: str) -> Any:
+    """The value at a dotted key (``methods.sac.lr``) of a nested params mapping."""
     node: Any = doc
     for part in dotted.split("."):
         node = node[part]
     return node
 
 
-def _resolve(text: str, item: dict[str, Any], params: dict[str, Any]) -> str:
+def resolve(text: str, item: dict[str, Any], params: dict[str, Any]) -> str:
     """``text`` with DVC's ``${item.x}`` and ``${a.b}`` interpolations filled in."""
 
     def value(m: re.Match[str]) -> str:
         ref = m.group(1).strip()
         if ref.startswith("item."):
             return str(item[ref.removeprefix("item.")])
-        return str(_lookup(params, ref))
+        return str(lookup(params, ref))
 
     return _INTERPOLATION.sub(value, text)
 
@@ -134,15 +135,29 @@ def cell_digest(dvc_yaml: Path, stage: str, item: dict[str, Any], params: dict[s
     ``methods.ppo`` both (a DVC matrix cannot vary them by method), so a change to
     ``methods.ppo`` reruns the SAC cells too. They then find their runs' keys unchanged
     and reuse them (:func:`taec.methods.experiment.run_cell`): only PPO trains."""
-    definition = yaml.safe_load(dvc_yaml.read_text())["stages"][stage]
-    root = dvc_yaml.parent
-    code = {}
-    for dep in definition.get("deps", []):
-        path = _resolve(dep, item, params)
-        if not path.startswith("data/"):
-            code[path] = _file_digest(root / path)
-    blob = json.dumps({"recording": params.get("recording"), "code": code}, sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+    return _CellDigests(dvc_yaml).digest(stage, item, params)
+
+
+class _CellDigests:
+    """:func:`cell_digest` over many cells: dvc.yaml read once, each code dep hashed once
+    (the 15 train cells share their code)."""
+
+    def __init__(self, dvc_yaml: Path) -> None:
+        self.stages = yaml.safe_load(dvc_yaml.read_text())["stages"]
+        self.root = dvc_yaml.parent
+        self.files: dict[str, str] = {}
+
+    def digest(self, stage: str, item: dict[str, Any], params: dict[str, Any]) -> str:
+        """:func:`cell_digest` of one cell."""
+        code = {}
+        for dep in self.stages[stage].get("deps", []):
+            path = resolve(dep, item, params)
+            if not path.startswith("data/"):
+                if path not in self.files:
+                    self.files[path] = _file_digest(self.root / path)
+                code[path] = self.files[path]
+        blob = json.dumps({"recording": params.get("recording"), "code": code}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
 def train_cell(
@@ -191,15 +206,16 @@ def grid_cells(params: Params, layout: DataLayout, dvc_yaml: Path) -> list[GridC
     """Every ``train`` and ``ablation`` cell of ``params``, in dvc.yaml's order, each
     with its :func:`cell_digest`."""
     doc = params.model_dump(mode="json")
+    digests = _CellDigests(dvc_yaml)
     out = []
     for s in params.scenarios.names:
         for m in params.methods.names:
-            digest = cell_digest(dvc_yaml, "train", {"scenario": s, "method": m}, doc)
+            digest = digests.digest("train", {"scenario": s, "method": m}, doc)
             cell = train_cell(params, layout, s, m, digest)
             out.append(GridCell("train", f"train@{s}-{m}", cell))
     for t in params.ablation.horizons:
         for z in params.ablation.latent_dims:
-            digest = cell_digest(dvc_yaml, "ablation", {"horizon": t, "latent": z}, doc)
+            digest = digests.digest("ablation", {"horizon": t, "latent": z}, doc)
             cell = ablation_cell(params, layout, t, z, digest)
             out.append(GridCell("ablation", f"ablation@{t}-{z}", cell))
     return out

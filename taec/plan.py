@@ -236,14 +236,13 @@ def dvc_changed(repo: Path) -> set[str] | None:
         return None
 
 
-def _tracked_params(dvc_yaml: Path, stage: str, doc: dict[str, Any]) -> dict[str, Any]:
-    """The values of the params a stage instance tracks (``train@highway-taec``)."""
-    import yaml
-
-    from taec.grid import _lookup, _resolve
+def _tracked_params(definitions: dict[str, Any], stage: str, doc: dict[str, Any]) -> dict[str, Any]:
+    """The values of the params a stage instance tracks (``train@highway-taec``), from
+    dvc.yaml's ``stages`` (``definitions``)."""
+    from taec.grid import lookup, resolve
 
     base, _, rest = stage.partition("@")
-    definition = yaml.safe_load(dvc_yaml.read_text())["stages"][base]
+    definition = definitions[base]
     item: dict[str, Any] = {}
     if rest and "matrix" in definition:
         item = dict(
@@ -251,9 +250,9 @@ def _tracked_params(dvc_yaml: Path, stage: str, doc: dict[str, Any]) -> dict[str
         )
     out = {}
     for key in definition.get("params", []):
-        name = _resolve(key, item, doc)
+        name = resolve(key, item, doc)
         try:
-            out[name] = _lookup(doc, name)
+            out[name] = lookup(doc, name)
         except (KeyError, TypeError):
             out[name] = None
     return out
@@ -261,8 +260,15 @@ def _tracked_params(dvc_yaml: Path, stage: str, doc: dict[str, Any]) -> dict[str
 
 def _profile_changed(dvc_yaml: Path, stages: list[str], base: Params, run: Params) -> set[str]:
     """The stages whose tracked params differ between ``base`` (params.yaml) and ``run``."""
+    import yaml
+
+    definitions = yaml.safe_load(dvc_yaml.read_text())["stages"]
     a, b = base.model_dump(mode="json"), run.model_dump(mode="json")
-    return {s for s in stages if _tracked_params(dvc_yaml, s, a) != _tracked_params(dvc_yaml, s, b)}
+    return {
+        s
+        for s in stages
+        if _tracked_params(definitions, s, a) != _tracked_params(definitions, s, b)
+    }
 
 
 @dataclass
