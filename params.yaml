@@ -96,6 +96,7 @@ scenarios:
   reference_episodes: 100  # seeds over which it measures the careful, sighted and follower drivers
   traffic_density: 0.3   # 0.3 = highway-env's own default traffic (cars/s too); per scenario below
   stock_traffic: false   # true: highway-env's own NPCs (reversing, no yielding), for comparison
+  sim_core: fast         # fast: compiled traffic core; reference: highway-env's objects (same trajectories)
   route_corridor_m: 4.0  # farther from the route (one lane width) ends the episode off_road
   goal_tolerance_m: 1.0  # success: progress >= route length - tolerance
   highway:               # highway-v0

@@ -408,6 +408,11 @@ class ScenarioParams(_FloatsAccepted):
     """Scripted episodes recorded (MCAP, Rerun) by the ``scenario`` stage."""
     reference_episodes: int = Field(100, ge=1)
     """Seeds over which the ``scenario`` stage measures the reference drivers."""
+    sim_core: Literal["fast", "reference"] = "fast"
+    """How the traffic is simulated: ``fast`` steps highway-env's IDM/MOBIL cars as arrays
+    with compiled code (:mod:`taec.envs.core_road`), ``reference`` one Python object at a
+    time (:mod:`taec.envs.fast_road`). Both give the same trajectories bit for bit
+    (``tests/test_core_road.py``); ``reference`` is kept to check that."""
     stock_traffic: bool = False
     """True: highway-env's own NPC behaviour and spawn rate, without taec.envs.traffic's
     rules (for comparison only: NPCs then reverse, gridlock and never yield to the ego)."""

@@ -23,6 +23,7 @@ ADDED_SINCE = {
     "methods.sac.lr_decay_end": 10_000,
     "vae.latent_squash": "none",  # the decoder reads the latent itself, as every run did
     "train.workers": None,  # runs at once on one machine: where, not what, a run computes
+    "scenarios.sim_core": "fast",  # the compiled traffic core: the reference's trajectories
 }
 """Keys params.yaml gained after the campaign ran, at the value that changes no result:
 filled into the published file where it lacks them (a key it holds is compared as is)."""

@@ -959,10 +959,14 @@ def make_road_fast(road: Road) -> Road:
 
 
 def _after_road_built(env: Any) -> None:
-    """Make ``env.road`` fast if there is one; returns None."""
+    """Make ``env.road`` fast if there is one, then apply the env's road upgrade (the
+    traffic core's, :func:`taec.envs.core_road.use_core_road`) if it has one; returns None."""
     road = getattr(env, "road", None)
     if road is not None:
         make_road_fast(road)
+        upgrade = env.__dict__.get("_taec_road_upgrade")
+        if upgrade is not None:
+            upgrade(road)
 
 
 # Hand-written hooks, bound to one env instance by use_fast_road. Module-level functions
@@ -1006,6 +1010,4 @@ def use_fast_road(env: Any) -> None:
             setattr(u, f"_taec_orig{name}", getattr(u, name))  # the current bound method
             setattr(u, name, types.MethodType(hook, u))
         u._taec_fast_road = True
-    road = getattr(u, "road", None)
-    if road is not None:
-        make_road_fast(road)
+    _after_road_built(u)

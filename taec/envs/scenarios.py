@@ -44,6 +44,7 @@ from highway_env.envs.common.abstract import AbstractEnv
 from highway_env.envs.roundabout_env import RoundaboutEnv
 
 from taec.envs.bev import BevRenderer, BevSpec, RoadRaster, vehicles_array
+from taec.envs.core_road import use_core_road
 from taec.envs.fast_road import use_fast_road
 from taec.envs.reward import StepSignals, reward_terms
 from taec.envs.route import Route, RouteTracker
@@ -217,7 +218,9 @@ def make_scenario(name: str, params: Params, fast_road: bool = True) -> Scenario
     Args:
         name: the scenario.
         params: the validated params (``vehicle``, ``scenarios``, ``reward``, ``bev``).
-        fast_road: use :mod:`taec.envs.fast_road` (identical simulation, faster).
+        fast_road: use :mod:`taec.envs.fast_road` (identical simulation, faster), and on
+            top of it the traffic core (:mod:`taec.envs.core_road`) where
+            ``scenarios.sim_core`` is ``fast``; False: stock highway-env.
 
     Raises:
         ValueError: for an unknown name, or a second, different scenario in this process.
@@ -271,7 +274,9 @@ class ScenarioEnv(gym.Env):
         self.task = task(name)
         self.params = params
         self.inner = inner_env_class(SCENARIO_IDS[name])(config=inner_config(name, params))
-        if fast_road:
+        if fast_road and params.scenarios.sim_core == "fast":
+            use_core_road(self.inner)
+        elif fast_road:
             use_fast_road(self.inner)
         bp = params.bev
         self.bev_spec = BevSpec(size_px=bp.size_px, m_per_px=bp.m_per_px)

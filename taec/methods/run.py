@@ -135,7 +135,9 @@ def run_fingerprint(spec: RunSpec, params: Params) -> str:
     blob = {
         "spec": [spec.scenario, spec.method, spec.seed],
         "params": params.model_dump(
-            include={"seed", "vehicle", "scenarios", "reward", "bev"}, mode="json"
+            include={"seed", "vehicle", "scenarios", "reward", "bev"},
+            exclude={"scenarios": {"sim_core"}},  # how the traffic is stepped, not what
+            mode="json",
         ),
         "method": method_inputs(spec.method, params),
         "train": train,
