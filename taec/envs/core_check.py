@@ -9,7 +9,8 @@ equal bit for bit; it *diverges* at the first quantity that is not (a position f
 than ``tolerance_m`` from the reference, or any other quantity unequal), which is
 reported as step, vehicle and quantity.
 
-Policies (the actions are computed on the reference env):
+Policies (each env runs its own driver, whose actions are compared too: the careful
+driver reads and updates the rules' state of the env it drives):
 
 * ``zero``: acceleration and steering 0;
 * ``careful``: :func:`taec.envs.scripted.careful_driver`;
@@ -124,7 +125,7 @@ def _first_difference(
 def _actions(
     policy: str, env: ScenarioEnv, params: Params, seed: int, vae: Any
 ) -> Iterator[np.ndarray]:
-    """The policy's normalised actions on ``env`` (the reference), forever."""
+    """The policy's normalised actions on ``env``, forever."""
     if policy == "zero":
         while True:
             yield np.zeros(2, dtype=np.float32)
@@ -159,11 +160,17 @@ def _skill_vae(params: Params, path: Path | None) -> Any:
 
 
 def compare_episode(
-    ref: ScenarioEnv, fast: ScenarioEnv, actions: Iterator[np.ndarray], seed: int, tol: float
+    ref: ScenarioEnv,
+    fast: ScenarioEnv,
+    policy: Callable[[ScenarioEnv], Iterator[np.ndarray]],
+    seed: int,
+    tol: float,
 ) -> EpisodeComparison:
-    """Run one episode of ``seed`` on both envs with ``actions`` and compare every step."""
+    """Run one episode of ``seed`` on both envs, each driven by its own ``policy(env)``,
+    and compare every step."""
     ref.reset(seed=seed)
     fast.reset(seed=seed)
+    act_ref, act_fast = policy(ref), policy(fast)
     road = fast.inner.road
     before = getattr(road, "core_steps", {}).get("step_core", 0)
     steps, identical, within, err_max = 0, True, True, 0.0
@@ -178,9 +185,13 @@ def compare_episode(
         within = within and ok
         if not within:
             break
-        a = next(actions)
+        a, b = next(act_ref), next(act_fast)
+        if not np.array_equal(np.asarray(a).view(np.uint8), np.asarray(b).view(np.uint8)):
+            identical = within = False
+            first = first or Divergence(steps, 0, "action", repr(a.tolist()), repr(b.tolist()))
+            break
         _, _, term_r, trunc_r, info_r = ref.step(a)
-        _, _, term_f, trunc_f, info_f = fast.step(a)
+        _, _, term_f, trunc_f, info_f = fast.step(b)
         steps += 1
         termination = info_r["termination"]
         if (term_r, trunc_r, info_r["termination"]) != (term_f, trunc_f, info_f["termination"]):
@@ -228,7 +239,11 @@ def compare(
     for seed in it:
         if policy == "skill" and vae_path is None:
             vae = _skill_vae(params.model_copy(update={"seed": seed}), None)
-        out.append(compare_episode(ref, fast, _actions(policy, ref, params, seed, vae), seed, tol))
+
+        def drive(env: ScenarioEnv, seed: int = seed, vae: Any = vae) -> Iterator[np.ndarray]:
+            return _actions(policy, env, params, seed, vae)
+
+        out.append(compare_episode(ref, fast, drive, seed, tol))
     return out
 
 
