@@ -87,8 +87,8 @@ def main() -> int:
     for n in args.n:
         row = {}
         for core in ("reference", "fast"):
-            cmd = [*pin, sys.executable, __file__, "--one", core, str(n),
-                   "--decisions", str(args.decisions)] + (["--vae", args.vae] if args.vae else [])  # fmt: skip
+            cmd = [*pin, sys.executable, __file__, "--one", core, str(n)]
+            cmd += ["--decisions", str(args.decisions)] + (["--vae", args.vae] if args.vae else [])
             r = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=REPO, env=env)
             row[core] = json.loads(r.stdout.strip().splitlines()[-1])
         ref, fast = row["reference"]["decisions_per_s"], row["fast"]["decisions_per_s"]
