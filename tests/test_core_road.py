@@ -99,7 +99,8 @@ def test_vectorised_numpy_gives_the_scalar_calls_bits() -> None:
         assert _bits_equal(f(x), np.array([f(float(a)) for a in x]))
     base = np.abs(x) * 3
     assert _bits_equal(
-        np.power(base, e), np.array([np.power(float(a), float(b)) for a, b in zip(base, e, strict=True)])
+        np.power(base, e),
+        np.array([np.power(float(a), float(b)) for a, b in zip(base, e, strict=True)]),
     )
 
 

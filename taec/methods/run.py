@@ -152,9 +152,7 @@ def run_key(spec: RunSpec, params: Params) -> str:
     return finished_key(run_fingerprint(spec, params), spec.iterations, spec.code_digest)
 
 
-def finished_result(
-    spec: RunSpec, params: Params, output: Path | None = None
-) -> RunResult | None:
+def finished_result(spec: RunSpec, params: Params, output: Path | None = None) -> RunResult | None:
     """The result ``spec`` already has (:mod:`taec.methods.finished`): the cell's
     ``output`` directory for this seed when it was trained under the same key, else the
     result saved in its local checkpoint directory; None when neither (or a storage URI:
