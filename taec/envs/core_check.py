@@ -136,14 +136,22 @@ def _actions(
         while True:
             yield driver(env)
     if policy == "skill":
-        from taec.methods.skill_env import LatentSkillWrapper
+        import torch
 
-        wrapper = LatentSkillWrapper(env, vae, params.methods.latent_box)
+        # LatentSkillWrapper.decode's steps (taec.methods sits above taec.envs)
+        bike = vae.config.bicycle
+        scale = np.array([bike.accel_max_mps2, bike.steer_max_rad])
+        box = params.methods.latent_box
         rng = np.random.default_rng(seed)
         while True:
-            z = rng.uniform(-1.0, 1.0, size=vae.config.latent_dim)
-            controls, _ = wrapper.decode(z)
-            yield from (controls / wrapper._scale).astype(np.float32)
+            z = rng.uniform(-1.0, 1.0, size=vae.config.latent_dim) * box
+            v0 = torch.tensor([float(env.ego.speed)], dtype=torch.float32)
+            with torch.no_grad():
+                controls, _ = vae.decode(
+                    torch.as_tensor(z, dtype=torch.float32).reshape(1, -1),
+                    v0.clamp(0.0, bike.speed_max_mps),
+                )
+            yield from (controls[0].numpy().astype(np.float64) / scale).astype(np.float32)
     raise ValueError(f"unknown policy {policy!r}; accepted: {', '.join(POLICIES)}")
 
 
