@@ -13,11 +13,13 @@ import math
 import os
 import subprocess
 import sys
+from pathlib import Path
 from typing import Any
 
 import numba
 import numpy as np
 import pytest
+import yaml
 from highway_env.vehicle.objects import Obstacle
 
 from taec.envs import core_kernels as K
@@ -28,11 +30,12 @@ from taec.params import load_params
 from tests.helpers import REPO
 
 
-def _check(scenario: str, policy: str, seeds: int) -> dict[str, Any]:
+def _check(scenario: str, policy: str, seeds: int, params: Path | None = None) -> dict[str, Any]:
     env = dict(os.environ, PYTHONPATH=str(REPO))
+    extra = ["--params", str(params)] if params is not None else []
     proc = subprocess.run(
         [sys.executable, "-m", "taec.envs.core_check", scenario, "--policy", policy,
-         "--seeds", str(seeds)],
+         "--seeds", str(seeds), *extra],
         cwd=REPO, env=env, capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert proc.returncode in (0, 1), proc.stderr[-3000:]
@@ -45,6 +48,16 @@ def test_highway_episodes_are_the_reference_bit_for_bit(policy: str) -> None:
     assert out["identical"] == out["episodes"] == 3, out["divergences"]
     assert out["max_position_error_m"] == 0.0
     assert out["core_steps"] == out["steps"] > 0  # every step ran on the core
+
+
+def test_stock_idm_traffic_runs_on_the_core_too(tmp_path: Path) -> None:
+    # scenarios.stock_traffic: highway-env's own IDMVehicle (np.clip, reversing allowed)
+    raw = yaml.safe_load((REPO / "params.yaml").read_text())
+    raw["scenarios"]["stock_traffic"] = True
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(raw))
+    out = _check("highway", "careful", 2, tmp_path / "params.yaml")
+    assert out["identical"] == out["episodes"] == 2, out["divergences"]
+    assert out["core_steps"] == out["steps"] > 0
 
 
 @pytest.mark.parametrize("scenario", ["roundabout", "intersection"])
