@@ -184,6 +184,7 @@ def compare_episode(
     steps, identical, within, err_max = 0, True, True, 0.0
     first: Divergence | None = None
     termination: str | None = None
+    done = False
     while True:
         d, ok, err = _first_difference(steps, _state(ref), _state(fast), tol)
         err_max = max(err_max, err)
@@ -191,7 +192,7 @@ def compare_episode(
             identical = False
             first = first or d
         within = within and ok
-        if not within:
+        if not within or done:
             break
         a, b = next(act_ref), next(act_fast)
         if not np.array_equal(np.asarray(a).view(np.uint8), np.asarray(b).view(np.uint8)):
@@ -208,14 +209,7 @@ def compare_episode(
                 steps, -1, "termination", str(info_r["termination"]), str(info_f["termination"])
             )
             break
-        if term_r or trunc_r:
-            d, ok, err = _first_difference(steps, _state(ref), _state(fast), tol)
-            err_max = max(err_max, err)
-            if d is not None:
-                identical = False
-                first = first or d
-            within = within and ok
-            break
+        done = bool(term_r or trunc_r)
     core = getattr(fast.inner.road, "core_steps", {}).get("step_core", 0)
     core_steps = core - before if fast.inner.road is road else core
     return EpisodeComparison(
