@@ -170,3 +170,40 @@ def test_a_divergence_names_step_vehicle_and_quantity() -> None:
     far = [(0.0, 1.1, 0.0, 10.0, ("0", "1", 1), False)]
     d, ok, _ = _first_difference(7, ref, far, 1e-9)
     assert d is not None and not ok and "step 7, vehicle 0, y" in str(d)
+
+
+def _pair() -> tuple[Any, Any]:
+    p = _params()
+    ref = make_scenario(
+        "highway",
+        p.model_copy(
+            update={"scenarios": p.scenarios.model_copy(update={"sim_core": "reference"})}
+        ),
+    )
+    return ref, make_scenario("highway", p)
+
+
+def test_lane_ends_and_crashes_take_the_stock_branches_bit_for_bit() -> None:
+    # follow_road at a lane's end, a car driven into another (the stock collision
+    # check, impacts, then a crashed car's braking): branches the episodes rarely take
+    ref, fast = _pair()
+    states = []
+    for env in (ref, fast):
+        env.reset(seed=5)
+        road = env.inner.road
+        cars = [v for v in road.vehicles if v is not env.ego]
+        lane = road.network.get_lane(cars[0].lane_index)
+        cars[0].position = lane.position(lane.length - 3.0, 0.0)  # past the end soon
+        cars[2].position = cars[1].position + np.array([3.0, 0.3])  # overlapping
+        trace = []
+        for _ in range(30):
+            env.step(np.zeros(2, dtype=np.float32))
+            trace.append(
+                [(*v.position, v.heading, v.speed, v.crashed, v.lane_index) for v in road.vehicles]
+            )
+        states.append(trace)
+    assert states[0] == states[1]
+    events = fast.inner.road.core_steps
+    assert events["follow_road"] > 0 and events["stock_collision_checks"] > 0
+    assert events["step_core"] == 30
+    assert any(v.crashed for v in fast.inner.road.vehicles)

@@ -27,6 +27,7 @@ import argparse
 import json
 import math
 import sys
+from collections import Counter
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -77,6 +78,8 @@ class EpisodeComparison:
     max_position_error_m: float
     core_steps: int
     """Steps the fast env ran on the compiled core (the rest fell back to the reference)."""
+    events: dict[str, int]
+    """What the core met in the episode (:attr:`taec.envs.core_road.CoreRoad.core_steps`)."""
 
 
 def _state(env: ScenarioEnv) -> list[tuple[Any, ...]]:
@@ -179,8 +182,6 @@ def compare_episode(
     ref.reset(seed=seed)
     fast.reset(seed=seed)
     act_ref, act_fast = policy(ref), policy(fast)
-    road = fast.inner.road
-    before = getattr(road, "core_steps", {}).get("step_core", 0)
     steps, identical, within, err_max = 0, True, True, 0.0
     first: Divergence | None = None
     termination: str | None = None
@@ -210,10 +211,10 @@ def compare_episode(
             )
             break
         done = bool(term_r or trunc_r)
-    core = getattr(fast.inner.road, "core_steps", {}).get("step_core", 0)
-    core_steps = core - before if fast.inner.road is road else core
+    events = dict(getattr(fast.inner.road, "core_steps", {}))  # a new road every reset
+    core_steps = events.pop("step_core", 0)
     return EpisodeComparison(
-        seed, steps, termination, identical, within, first, err_max, core_steps
+        seed, steps, termination, identical, within, first, err_max, core_steps, events
     )
 
 
@@ -258,6 +259,7 @@ def summary(results: list[EpisodeComparison]) -> dict[str, Any]:
         "steps": sum(r.steps for r in results),
         "core_steps": sum(r.core_steps for r in results),
         "max_position_error_m": max((r.max_position_error_m for r in results), default=0.0),
+        "core_events": dict(sum((Counter(r.events) for r in results), Counter())),
         "divergences": [
             {"seed": r.seed, "first": str(r.divergence), **asdict(r.divergence)}
             for r in results

@@ -192,7 +192,9 @@ class CoreRoad(FastRoad):
         self._core_plan: _Plan | None = None
         self._core_rec = np.zeros((256, 3))
         self.core_steps: Counter[str] = Counter()
-        """How many ``act``/``step`` calls ran on the core and how many fell back."""
+        """How many ``act``/``step`` calls ran on the core and how many fell back, and
+        what the core met: lane changes decided (MOBIL or an abort), ``follow_road``
+        calls, car pairs handed to the stock collision check."""
 
     # ------------------------------------------------------------- applicability
     def _table(self) -> LaneTable | None:
@@ -238,7 +240,9 @@ class CoreRoad(FastRoad):
         active = npc & ~crashed
         s, lat = K.local_coordinates(table.table, x, y)
         followed = target.copy()
-        for i in np.flatnonzero(K.after_end_mask(table.table, s, target, active)).tolist():
+        ended = np.flatnonzero(K.after_end_mask(table.table, s, target, active)).tolist()
+        self.core_steps["follow_road"] += len(ended)
+        for i in ended:
             v = vs[i]
             v.follow_road()  # stock: next_lane may draw from the road's RNG
             followed[i] = idx[v.target_lane_index]
@@ -255,6 +259,7 @@ class CoreRoad(FastRoad):
 
         (new_target, acc, new_timer), self._core_rec = _power_replay(run, self._core_rec)
         rows = np.flatnonzero(active)
+        self.core_steps["lane_changes_decided"] += int(np.sum(new_target[rows] != followed[rows]))
         steer = self._steering(cls, table, rows, new_target, lat, speed, heading)
         keys = table.keys
         for i, st_, a, tg, tm in zip(
@@ -375,7 +380,9 @@ class CoreRoad(FastRoad):
             return
         heading = np.array([v.heading for v in vs], dtype=np.float64)
         apart = K.separated(pairs, x, y, heading, speed, plan.length, plan.width, dt)
-        for i, j in pairs[~apart].tolist():
+        near = pairs[~apart].tolist()
+        self.core_steps["stock_collision_checks"] += len(near)
+        for i, j in near:
             vs[i].handle_collisions(vs[j], dt)
 
 
