@@ -142,7 +142,8 @@ def test_the_highway_runs_on_the_core_and_an_obstacle_sends_it_back() -> None:
     assert isinstance(road, CoreRoad)
     for _ in range(3):
         env.step(np.zeros(2, dtype=np.float32))
-    assert road.core_steps == {"act_core": 3, "step_core": 3}
+    assert (road.core_steps["act_core"], road.core_steps["step_core"]) == (3, 3)
+    assert "act_fallback" not in road.core_steps
     lane = road.network.get_lane(env.ego.lane_index)
     s = lane.local_coordinates(env.ego.position)[0]
     road.objects.append(Obstacle(road, lane.position(s + 200.0, 0.0)))
