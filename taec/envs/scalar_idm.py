@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 from highway_env import utils
+from highway_env.road.lane import StraightLane
 from highway_env.road.road import LaneIndex
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.kinematics import Vehicle
@@ -35,12 +36,58 @@ def _clip(x: Any, lo: float, hi: float) -> Any:
     return min(max(x, lo), hi)
 
 
+def _farthest(lane: Any, vehicles: list[Any]) -> Any:
+    """``np.max`` of every vehicle's longitudinal coordinate on ``lane`` [m], as stock
+    ``create_random`` computes it (vectorised on a stock StraightLane)."""
+    if type(lane) is not StraightLane:
+        return np.max([lane.local_coordinates(v.position)[0] for v in vehicles])
+    p = np.array([v.position for v in vehicles], dtype=np.float64).reshape(len(vehicles), 2)
+    d = lane.direction
+    return np.max((p[:, 0] - lane.start[0]) * d[0] + (p[:, 1] - lane.start[1]) * d[1])
+
+
 class ScalarIDMVehicle(IDMVehicle):
     """Stock IDM/MOBIL (highway-env 1.12.1) with scalar clips; see the module docstring."""
 
     # highway-env sets these in __init__ without annotations; declared for type checkers
     speed: float
     target_lane_index: LaneIndex
+
+    @classmethod
+    def create_random(
+        cls,
+        road: Any,
+        speed: float | None = None,
+        lane_from: str | None = None,
+        lane_to: str | None = None,
+        lane_id: int | None = None,
+        spacing: float = 1,
+    ) -> Any:
+        """Stock ``Vehicle.create_random`` (a car behind the last one on a random lane),
+        with its search for the farthest car vectorised on a straight lane.
+
+        Stock projects every car on the road one at a time, for each car it creates: on
+        the highway, 1275 projections per reset, two thirds of its vehicle set-up. The
+        vectorised projection is the same ``dx * ux + dy * uy`` that ``np.dot`` computes
+        for a pair of 2-vectors, and the draws from the road's RNG are stock's, in order.
+        Returns the new vehicle (not yet on the road).
+        """
+        graph = road.network.graph
+        _from = lane_from or road.np_random.choice(list(graph.keys()))
+        _to = lane_to or road.np_random.choice(list(graph[_from].keys()))
+        _id = lane_id if lane_id is not None else road.np_random.choice(len(graph[_from][_to]))
+        lane = road.network.get_lane((_from, _to, _id))
+        if speed is None:
+            if lane.speed_limit is not None:
+                speed = road.np_random.uniform(0.7 * lane.speed_limit, 0.8 * lane.speed_limit)
+            else:
+                lo, hi = Vehicle.DEFAULT_INITIAL_SPEEDS
+                speed = road.np_random.uniform(lo, hi)
+        default_spacing = 12 + 1.0 * speed
+        offset = spacing * default_spacing * np.exp(-5 / 40 * len(graph[_from][_to]))
+        x0 = _farthest(lane, road.vehicles) if len(road.vehicles) else 3 * offset
+        x0 += offset * road.np_random.uniform(0.9, 1.1)
+        return cls(road, lane.position(x0, 0), lane.heading_at(x0), speed)
 
     def act(self, action: dict | str | None = None) -> None:
         """Stock ``IDMVehicle.act``: MOBIL lane choice, steering and IDM acceleration."""
