@@ -5,7 +5,8 @@ run every IDM/MOBIL car of the road through the compiled kernels of
 :mod:`taec.envs.core_kernels` instead of one Python object at a time (about 0.2 ms a
 car and step before). The highway-env objects stay the API and the state: each call
 gathers the cars' state from them into arrays, runs the kernels, and writes the result
-back, so spawning, observation, recording and the ego's own Python step are unchanged.
+back (positions in place, as ``Vehicle.step``'s ``+=``), so spawning, the ego's
+actions, observation and recording are unchanged.
 
 What runs where, per step:
 
@@ -13,11 +14,11 @@ What runs where, per step:
    only for a car past its lane's end: it may draw from the road's RNG), MOBIL and IDM
    (:func:`~taec.envs.core_kernels.act_kernel`, with IDM's powers from NumPy: see that
    module), then the lane-keeping steering vectorised in NumPy.
-2. ``step``: RuleVehicle's no-reversing floor and ``clip_actions`` in NumPy, the
-   bicycle's slip angle from NumPy's tan/arctan, the rest of ``Vehicle.step`` and the
-   closest-lane search in :func:`~taec.envs.core_kernels.step_kernel`; the ego and any
-   other vehicle step as stock. Pairs that pass the stock sphere pre-check then go
-   through the stock ``handle_collisions``, in the stock order.
+2. ``step``, for every vehicle, the ego's bicycle included: RuleVehicle's no-reversing
+   floor and ``clip_actions`` in NumPy, the bicycle's slip angle from NumPy's
+   tan/arctan, the rest of ``Vehicle.step`` and the closest-lane search in
+   :func:`~taec.envs.core_kernels.step_kernel`. Pairs whose rectangles may touch then
+   go through the stock ``handle_collisions``, in the stock order.
 
 **Why numba, and NumPy for four functions.** The kernels are branchy loops over pairs of
 cars (neighbour search, MOBIL's six IDM evaluations, the abort rule that reads other
@@ -168,7 +169,10 @@ class _Plan:
     cars: list[Any]
     """The NPCs, in road order."""
     others: list[Any]
-    """The other vehicles (egos), in road order: they act and step as stock."""
+    """The other vehicles (plain ``Vehicle`` egos), in road order: they act as stock
+    (their action is set from outside) and step on the core."""
+    other_rows: np.ndarray
+    """``(k,)`` int: their rows."""
     const: np.ndarray
     delta: np.ndarray
     controlled: np.ndarray
@@ -314,9 +318,7 @@ class CoreRoad(FastRoad):
             super().step(dt)
             return
         self.core_steps["step_core"] += 1
-        cls, cars = plan.cls, plan.cars
-        for v in plan.others:
-            v.step(dt)
+        cls, cars, npc = plan.cls, plan.vehicles, plan.npc
         m = len(cars)
         xy = np.array([v.position for v in cars], dtype=np.float64).reshape(m, 2)
         speed = np.array([v.speed for v in cars], dtype=np.float64)
@@ -330,7 +332,11 @@ class CoreRoad(FastRoad):
         imp = np.zeros((m, 2))
         for k in np.flatnonzero(has_impact).tolist():
             imp[k] = impacts[k]
-        no_reverse = np.full(m, cls is RuleVehicle)
+        # the egos' speed range is their own (ContinuousAction sets it on the instance)
+        v_max, v_min = np.full(m, float(cls.MAX_SPEED)), np.full(m, float(cls.MIN_SPEED))
+        for k in plan.other_rows.tolist():
+            v_max[k], v_min[k] = cars[k].MAX_SPEED, cars[k].MIN_SPEED
+        no_reverse = npc & (cls is RuleVehicle)
         # RuleVehicle.step: no reversing (a >= -v / dt), for a car that is not crashed
         floor = -np.where(0.0 > speed, 0.0, speed) / dt  # -max(v, 0.0) / dt
         clamp = no_reverse & ~crashed
@@ -338,31 +344,33 @@ class CoreRoad(FastRoad):
         # Vehicle.clip_actions
         steer = np.where(crashed, 0.0, steer)
         acc = np.where(crashed, -1.0 * speed, acc)
-        top, low = 1.0 * (cls.MAX_SPEED - speed), 1.0 * (cls.MIN_SPEED - speed)
-        over = speed > cls.MAX_SPEED
+        top, low = 1.0 * (v_max - speed), 1.0 * (v_min - speed)
+        over = speed > v_max
         acc = np.where(over & (top < acc), top, acc)
-        acc = np.where(~over & (speed < cls.MIN_SPEED) & (low > acc), low, acc)
+        acc = np.where(~over & (speed < v_min) & (low > acc), low, acc)
         beta = np.arctan(1 / 2 * np.tan(steer))
         x, y, h, v, c, lane = K.step_kernel(
             plan.table.table, np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]),
             heading, speed, acc, beta, np.ascontiguousarray(imp[:, 0]),
             np.ascontiguousarray(imp[:, 1]), has_impact, crashed, no_reverse,
-            np.full(m, cls.LENGTH / 2), dt,
+            plan.length / 2, dt,
         )  # fmt: skip
         keys, lanes = plan.table.keys, plan.table.lanes
-        positions = np.stack([x, y], axis=1)  # one row (a view) per car
-        for k, (car, action, st_, a, hh, vv, ln) in enumerate(
-            zip(cars, actions, steer.tolist(), acc.tolist(), h.tolist(), v.tolist(),
-                lane.tolist(), strict=True)
+        for car, action, st_, a, xx, yy, hh, vv, ln in zip(
+            cars, actions, steer.tolist(), acc.tolist(), x.tolist(), y.tolist(), h.tolist(),
+            v.tolist(), lane.tolist(), strict=True,
         ):  # fmt: skip
-            car.timer += dt
             action["steering"] = st_
             action["acceleration"] = a
-            car.position = positions[k]
+            position = car.position  # in place, as Vehicle.step's +=
+            position[0] = xx
+            position[1] = yy
             car.heading = hh
             car.speed = vv
             car.lane_index = keys[ln]
             car.lane = lanes[ln]
+        for car in plan.cars:
+            car.timer += dt  # IDMVehicle.step
         for k in np.flatnonzero(has_impact).tolist():
             cars[k].impact = None
             cars[k].crashed = True
@@ -422,6 +430,7 @@ def _new_plan(vs: list[Any], table: LaneTable) -> _Plan | None:
         rows=rows,
         cars=cars,
         others=[v for v, k in zip(vs, npc, strict=True) if not k],
+        other_rows=np.flatnonzero(~npc),
         const=_class_constants(cls),
         delta=delta,
         controlled=np.array([isinstance(v, ControlledVehicle) for v in vs], dtype=np.bool_),
