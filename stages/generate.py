@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from taec.io import staged_dir, write_json, write_parquet
 from taec.layout import DataLayout, stage_parser
 from taec.params import load_params_or_exit
-from taec.skills.compose import generate_raw, raw_to_frame
+from taec.skills.compose import generate_raw, write_raw_parquet
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -22,10 +24,10 @@ def main(argv: list[str] | None = None) -> int:
     out = DataLayout(args.data).raw
 
     t0 = time.perf_counter()
-    raw = generate_raw(params)
+    raw = generate_raw(params, dtype=np.float32)  # the floats the table stores
     with staged_dir(out) as tmp:
         t_w = time.perf_counter()
-        write_parquet(raw_to_frame(raw), tmp / "trajectories.parquet")
+        write_raw_parquet(raw, tmp / "trajectories.parquet")  # write_parquet's bytes
         assert raw.end_nodes is not None
         write_parquet(raw.end_nodes, tmp / "end_nodes.parquet")
         summary = dict(raw.summary)

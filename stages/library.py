@@ -10,19 +10,33 @@ smooth feasible manoeuvres the library covers at each v0, :mod:`taec.skills.dive
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
 from taec.figures import subsample
-from taec.inputs import InputError, exit_on_input_error, read_parquet_input
+from taec.inputs import InputError, exit_on_input_error
 from taec.io import staged_dir, write_csv, write_json, write_parquet
 from taec.layout import DataLayout, stage_parser
 from taec.params import load_params_or_exit
 from taec.skills import diversity, figures
-from taec.skills.compose import raw_from_frame
+from taec.skills.compose import RawTrajectories, raw_from_parquet
 from taec.skills.library import build_library, skills_to_frame
+
+
+def read_raw_input(path: Path, rebuild: str) -> RawTrajectories:
+    """The raw trajectories at ``path`` (:func:`raw_from_parquet`: float32 states);
+    InputError naming ``rebuild`` when the file is missing or unreadable, in the words
+    of :func:`taec.inputs.read_parquet_input` (which would read it into pandas)."""
+    if not path.is_file():
+        raise InputError(f"{path}: no such file (build it: {rebuild})")
+    try:
+        return raw_from_parquet(path, with_course=False)
+    except Exception as e:  # pyarrow raises several types (ArrowInvalid, OSError, ...)
+        first = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise InputError(f"{path}: unreadable ({first}); rebuild it: {rebuild}") from e
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,13 +57,12 @@ def main(argv: list[str] | None = None) -> int:
     v_max = params.vehicle.speed_max_mps
 
     try:
-        frame = read_parquet_input(layout.raw_trajectories, "dvc repro generate")
+        raw = read_raw_input(layout.raw_trajectories, "dvc repro generate")
     except InputError as e:
         return exit_on_input_error(e)
     bar = tqdm(total=6, desc=f"library T={horizon}", unit="step")
-    raw = raw_from_frame(frame)
     bar.update()
-    features, kept, metrics = build_library(raw, horizon, params.library.bins)
+    occupancy, kept, metrics = build_library(raw, horizon, params.library.bins)
     bar.update()
     div_rows, div_sets = diversity.diversity_rows(params.vehicle, params.diversity, kept)
     metrics["diversity"] = diversity.diversity_metrics(params.diversity, div_rows)
@@ -80,11 +93,9 @@ def main(argv: list[str] | None = None) -> int:
             tmp / "fig3b_speed.png",
         )
         bar.update()
-        cell = metrics["cell"]
         figures.plot_endpoint_occupancy(
-            features[:, :2],
+            occupancy,
             np.stack([kept.x[:, -1], kept.y[:, -1]], axis=1),
-            (cell["x"], cell["y"]),
             horizon,
             tmp / "fig3c_occupancy.png",
         )

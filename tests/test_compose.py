@@ -2,11 +2,21 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
+import pandas as pd
 import pytest
 
+from taec.io import write_parquet
 from taec.params import Params
-from taec.skills.compose import generate_raw, raw_from_frame, raw_to_frame
+from taec.skills.compose import (
+    generate_raw,
+    raw_from_frame,
+    raw_from_parquet,
+    raw_to_frame,
+    write_raw_parquet,
+)
 from tests.helpers import tiny_dict
 
 
@@ -199,3 +209,56 @@ def test_delayed_ramps_drive_slowly_then_accelerate_hard() -> None:
         np.all(np.abs(dvp[:, first_s]) < 1e-9, axis=1)
         & np.any(np.abs(dvp[:, ~first_s] - 5.0) < 1e-6, axis=1)
     )
+
+
+def test_raw_table_written_a_row_group_at_a_time_has_write_parquets_bytes(raw, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    write_parquet(raw_to_frame(raw), tmp_path / "frame.parquet")
+    write_raw_parquet(raw, tmp_path / "rows.parquet")
+    assert (tmp_path / "rows.parquet").read_bytes() == (tmp_path / "frame.parquet").read_bytes()
+    # Several row groups: those pyarrow cuts from the whole table, same bytes.
+    table = pa.Table.from_pandas(raw_to_frame(raw), preserve_index=False)
+    pq.write_table(
+        table,
+        tmp_path / "cut.parquet",
+        compression="zstd",
+        use_dictionary=False,
+        row_group_size=1000,
+    )
+    write_raw_parquet(raw, tmp_path / "groups.parquet", row_group_rows=1000)
+    assert pq.ParquetFile(tmp_path / "groups.parquet").num_row_groups > 2
+    assert (tmp_path / "groups.parquet").read_bytes() == (tmp_path / "cut.parquet").read_bytes()
+    # float32 states (what the generate stage holds) write the same table.
+    raw32 = replace(
+        raw,
+        **{
+            k: getattr(raw, k).astype(np.float32) for k in ("x", "y", "heading", "course", "v", "s")
+        },
+    )
+    write_raw_parquet(raw32, tmp_path / "rows32.parquet")
+    assert (tmp_path / "rows32.parquet").read_bytes() == (tmp_path / "frame.parquet").read_bytes()
+
+
+def test_raw_read_back_without_pandas_is_the_frames_read_back(raw, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # row groups that cut trajectories (1000 rows, 21 or more steps each): read across
+    write_raw_parquet(raw, tmp_path / "raw.parquet", row_group_rows=1000)
+    want = raw_from_frame(pd.read_parquet(tmp_path / "raw.parquet"))
+    for with_course in (True, False):
+        got = raw_from_parquet(tmp_path / "raw.parquet", with_course=with_course)
+        np.testing.assert_array_equal(got.t, want.t)
+        np.testing.assert_array_equal(got.path_id, want.path_id)
+        for k in ("x", "y", "heading", "v", "s") + (("course",) if with_course else ()):
+            assert getattr(got, k).dtype == np.float32
+            np.testing.assert_array_equal(getattr(got, k).astype(np.float64), getattr(want, k))
+        assert (got.course is None) == (not with_course)
+
+
+def test_float32_states_are_the_float64_states_rounded() -> None:
+    p = _tiny("continue_straight")
+    a, b = generate_raw(p, progress=False), generate_raw(p, progress=False, dtype=np.float32)
+    for k in ("x", "y", "heading", "course", "v", "s"):
+        assert getattr(b, k).dtype == np.float32
+        np.testing.assert_array_equal(getattr(b, k), getattr(a, k).astype(np.float32))
+    assert a.summary["pairs"] == b.summary["pairs"]

@@ -154,3 +154,118 @@ def test_straight_continuation_follows_the_bicycle_past_the_end() -> None:
     # The slip at the end is not zero (the yaw lags the course) and decays towards it.
     slip = course - yaw
     assert slip[0] > 0.01 and np.all(np.diff(slip) < 0) and slip[-1] < 0.01 * slip[0]
+
+
+# The NumPy expressions the compiled path tables and look-ups replace (the code before
+# they were kernels); the kernels must give the same floats, bit for bit.
+
+
+def _table_numpy(sol: lattice.SpiralSolution, cg_to_rear_m: float, m: int) -> tuple:
+    he, pp, L = sol.end_heading, sol.p, sol.length
+    n = he.shape[0]
+    sig = np.linspace(0.0, 1.0, m + 1)
+    nodes = sig[:-1, None] + (0.5 / m) * (np.polynomial.legendre.leggauss(4)[0] + 1.0)
+    w4 = np.polynomial.legendre.leggauss(4)[1]
+    th_n = lattice.course(nodes[None], he[:, None, None], pp[:, None, None])
+    seg_x = (np.cos(th_n) * w4).sum(-1) * (0.5 / m) * L[:, None]
+    seg_y = (np.sin(th_n) * w4).sum(-1) * (0.5 / m) * L[:, None]
+    x = np.concatenate([np.zeros((n, 1)), np.cumsum(seg_x, axis=1)], axis=1)
+    y = np.concatenate([np.zeros((n, 1)), np.cumsum(seg_y, axis=1)], axis=1)
+
+    def f(sg: np.ndarray, psi: np.ndarray) -> np.ndarray:
+        return L * np.sin(lattice.course(sg, he, pp) - psi) / cg_to_rear_m
+
+    yaw = np.zeros((n, m + 1))
+    psi = np.zeros(n)
+    hs = 1.0 / m
+    for i in range(m):
+        s0 = sig[i]
+        k1 = f(s0, psi)
+        k2 = f(s0 + hs / 2, psi + hs / 2 * k1)
+        k3 = f(s0 + hs / 2, psi + hs / 2 * k2)
+        k4 = f(s0 + hs, psi + hs * k3)
+        psi = psi + hs / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        yaw[:, i + 1] = psi
+    slip = lattice.course(sig[None], he[:, None], pp[:, None]) - yaw
+    return x, y, yaw, np.sin(slip) / cg_to_rear_m, np.maximum.accumulate(np.abs(slip), axis=1)
+
+
+def _states_numpy(table: lattice.PathTable, path: np.ndarray, s: np.ndarray) -> tuple:
+    nodes4, w4 = np.polynomial.legendre.leggauss(4)
+    m = table.segments
+    L, he, pp = table.length[path], table.heading_end[path], table.p[path]
+    sigma = np.clip(s / L, 0.0, 1.0)
+    past = np.maximum(s - L, 0.0)
+    k = np.minimum((sigma * m).astype(np.int64), m - 1)
+    sig0 = k / m
+    h = sigma - sig0
+    th_n = lattice.course(
+        sig0[..., None] + 0.5 * h[..., None] * (nodes4 + 1.0), he[..., None], pp[..., None]
+    )
+    x = table.x[path, k] + (np.cos(th_n) * w4).sum(-1) * 0.5 * h * L
+    y = table.y[path, k] + (np.sin(th_n) * w4).sum(-1) * 0.5 * h * L
+    th = lattice.course(sigma, he, pp)
+    kap = lattice.curvature(sigma, he, pp, L)
+    u = h * m
+    d0 = table.dyaw_ds[path, k] * (L / m)
+    d1 = table.dyaw_ds[path, k + 1] * (L / m)
+    u2, u3 = u * u, u * u * u
+    yaw = (
+        (2 * u3 - 3 * u2 + 1) * table.yaw[path, k]
+        + (u3 - 2 * u2 + u) * d0
+        + (-2 * u3 + 3 * u2) * table.yaw[path, k + 1]
+        + (u3 - u2) * d1
+    )
+    if np.any(past > 0.0):
+        x, y, yaw = lattice.continue_straight(x, y, th, yaw, past, table.cg_to_rear_m)
+    return x, y, th, yaw, kap
+
+
+def _some_paths() -> tuple[lattice.SpiralSolution, lattice.PathTable]:
+    x, y, h = (a[::5] for a in _grid())
+    sol = lattice.solve_spirals(x, y, h)
+    keep = np.flatnonzero(sol.converged)
+    sol = lattice.SpiralSolution(
+        **{k: getattr(sol, k)[keep] for k in lattice.SpiralSolution.__dataclass_fields__}
+    )
+    return sol, lattice.build_path_table(sol, cg_to_rear_m=2.5)
+
+
+def test_path_table_is_the_numpy_integration_to_the_bit() -> None:
+    sol, table = _some_paths()
+    for got, want in zip(
+        (table.x, table.y, table.yaw, table.dyaw_ds, table.max_slip),
+        _table_numpy(sol, 2.5, table.segments),
+        strict=True,
+    ):
+        np.testing.assert_array_equal(got, want)
+    small = lattice.build_path_table(sol, cg_to_rear_m=1.7, segments=9)
+    np.testing.assert_array_equal(small.yaw, _table_numpy(sol, 1.7, 9)[2])
+
+
+def test_lookups_are_the_numpy_expressions_to_the_bit() -> None:
+    """Points on and between grid nodes, at 0, at the end node and past it."""
+    sol, table = _some_paths()
+    rng = np.random.default_rng(4)
+    path = rng.integers(0, sol.length.size, size=(300, 7))
+    frac = rng.uniform(0.0, 1.6, size=path.shape)
+    frac[:, 0], frac[:, 1], frac[:, 2] = 0.0, 1.0, np.round(frac[:, 2] * 512) / 512
+    s = frac * table.length[path]
+    for got, want in zip(table.states(path, s), _states_numpy(table, path, s), strict=True):
+        assert got.shape == want.shape
+        np.testing.assert_array_equal(got, want)
+    # No point past the end: no straight continuation, as in NumPy; forcing it, as a
+    # caller splitting a batch with points past the end asks for.
+    inside = s[:, :2]
+    for got, want in zip(  # poses: the states without the curvature
+        table.poses(path[:, :2], inside), _states_numpy(table, path[:, :2], inside), strict=False
+    ):
+        np.testing.assert_array_equal(got, want)
+    x, y, th, yaw = table.poses(path[:, :2], inside, continue_past=True)
+    want = lattice.continue_straight(
+        *_states_numpy(table, path[:, :2], inside)[:4], 0.0 * inside, 2.5
+    )
+    np.testing.assert_array_equal(yaw, want[2])
+    rows = path[:, 0]  # one path a row, as the pairs of taec.skills.compose
+    s_rows = frac * table.length[rows][:, None]
+    assert table.any_past_end(rows, s_rows) and not table.any_past_end(rows, s_rows[:, :2])

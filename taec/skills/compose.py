@@ -26,16 +26,26 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from taec.io import atomic_path, write_parquet
 from taec.params import Params
 from taec.skills import lattice, speed_profile
 
-__all__ = ["RawTrajectories", "generate_raw", "raw_to_frame", "raw_from_frame"]
+__all__ = [
+    "RawTrajectories",
+    "generate_raw",
+    "raw_to_frame",
+    "write_raw_parquet",
+    "raw_from_frame",
+    "raw_from_parquet",
+]
 
 _EPS = 1e-9
 
@@ -54,7 +64,7 @@ class RawTrajectories:
     x: np.ndarray  # [m]
     y: np.ndarray  # [m]
     heading: np.ndarray  # [rad]
-    course: np.ndarray  # [rad]
+    course: np.ndarray | None  # [rad]; None when read without it (raw_from_parquet)
     v: np.ndarray  # [m/s]
     s: np.ndarray  # arc length driven [m]
     summary: dict[str, Any] = field(default_factory=dict)
@@ -77,8 +87,13 @@ def _end_node_grid(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return gx.ravel(), gy.ravel(), gh.ravel()
 
 
-def generate_raw(params: Params, progress: bool = True) -> RawTrajectories:
+def generate_raw(
+    params: Params, progress: bool = True, dtype: type[np.floating] = np.float64
+) -> RawTrajectories:
     """Build every feasible raw trajectory for ``params``; deterministic, no randomness.
+
+    States are computed in float64 and stored as ``dtype``: ``np.float32`` gives the
+    values :func:`raw_to_frame` writes (the ``generate`` stage), at half the memory.
 
     Returns:
         :class:`RawTrajectories` with a ``summary`` dict of counts per reason kept or
@@ -172,23 +187,28 @@ def generate_raw(params: Params, progress: bool = True) -> RawTrajectories:
 
     # 4. Lateral acceleration v^2 |kappa| first (cheap), then compose only the pairs
     #    within the limit, both in chunks to bound memory.
-    chunk = 20_000
+    # Blocks of 1024 pairs keep the temporaries in cache (and out of fresh pages).
+    chunk, block = 20_000, 1024
     lat_max = np.empty(n_cand)
-    for a in range(0, n_cand, chunk):
-        b = min(a + chunk, n_cand)
-        path = np.broadcast_to(pi[a:b, None], (b - a, n_steps + 1))
-        kap = table.curvature_at(path, s_grid[ki[a:b]])
-        lat_max[a:b] = np.max(v_grid[ki[a:b]] ** 2 * np.abs(kap), axis=1)
+    for a in range(0, n_cand, block):
+        b = min(a + block, n_cand)
+        lat_max[a:b] = _max_lateral_accel(table, pi[a:b], ki[a:b], s_grid, v_grid)
     lat_ok = lat_max <= veh.lat_accel_max_mps2 + _EPS
     pi, ki = pi[lat_ok], ki[lat_ok]
     n = pi.size
-    out = {k: np.empty((n, n_steps + 1)) for k in ("x", "y", "heading", "course")}
+    out = {k: np.empty((n, n_steps + 1), dtype) for k in ("x", "y", "heading", "course")}
     bar = tqdm(total=n, desc="compose trajectories", unit="traj", disable=not progress)
+    # The chunks of 20000 pairs are part of the result: a chunk continues straight past
+    # the path end (PathTable.poses) all of its points or none, as one call did.
     for a in range(0, n, chunk):
         b = min(a + chunk, n)
-        path = np.broadcast_to(pi[a:b, None], (b - a, n_steps + 1))
-        x, y, th, yaw, _ = table.states(path, s_grid[ki[a:b]])
-        out["x"][a:b], out["y"][a:b], out["course"][a:b], out["heading"][a:b] = x, y, th, yaw
+        past = table.any_past_end(pi[a:b], s_grid[ki[a:b]])
+        for a2 in range(a, b, block):
+            b2 = min(a2 + block, b)
+            path = np.broadcast_to(pi[a2:b2, None], (b2 - a2, n_steps + 1))
+            x, y, th, yaw = table.poses(path, s_grid[ki[a2:b2]], continue_past=past)
+            out["x"][a2:b2], out["y"][a2:b2] = x, y
+            out["course"][a2:b2], out["heading"][a2:b2] = th, yaw
         bar.update(b - a)
     bar.close()
     t_compose = time.perf_counter()
@@ -250,10 +270,64 @@ def generate_raw(params: Params, progress: bool = True) -> RawTrajectories:
         y=out["y"],
         heading=out["heading"],
         course=out["course"],
-        v=v_grid[ki],
-        s=s_grid[ki],
+        v=v_grid.astype(dtype, copy=False)[ki],
+        s=s_grid.astype(dtype, copy=False)[ki],
         summary=summary,
         end_nodes=end_nodes,
+    )
+
+
+@numba.njit(cache=True)
+def _lateral_accel_kernel(
+    pairs: tuple[np.ndarray, np.ndarray],
+    grids: tuple[np.ndarray, np.ndarray],
+    sigma3: np.ndarray,
+    paths: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> np.ndarray:
+    """Max over steps of v^2 |kappa| [m/s^2] per pair ``(k,)``, with NumPy's rules.
+
+    ``pairs``: path and profile indices ``(k,)``; ``grids``: s and v ``(K, N + 1)`` per
+    profile; ``sigma3``: ``clip(s / L, 0, 1) ** 3`` ``(k * (N + 1),)`` from NumPy;
+    ``paths``: heading_end, p and length ``(n_paths,)``. Curvature as
+    :func:`taec.skills.lattice.curvature`; the max propagates NaN as ``np.max`` does.
+    """
+    path, prof = pairs
+    s_grid, v_grid = grids
+    heading_end, p, length = paths
+    m = s_grid.shape[1]
+    out = np.empty(path.size)
+    for r in range(path.size):
+        j, k = path[r], prof[r]
+        L = length[j]
+        mx = 0.0
+        for c in range(m):
+            sg = lattice.clip01(s_grid[k, c] / L)
+            kappa = lattice.curvature1(sg, sigma3[r * m + c], heading_end[j], p[j], L)
+            v = v_grid[k, c]
+            a_lat = v * v * abs(kappa)
+            if c == 0 or (mx == mx and (a_lat > mx or a_lat != a_lat)):
+                mx = a_lat
+        out[r] = mx
+    return out
+
+
+def _max_lateral_accel(
+    table: lattice.PathTable,
+    path: np.ndarray,
+    prof: np.ndarray,
+    s_grid: np.ndarray,
+    v_grid: np.ndarray,
+) -> np.ndarray:
+    """``max_t v^2 |kappa|`` [m/s^2] of the pairs ``(path, prof)`` ``(k,)``: the floats of
+    ``np.max(v_grid[prof] ** 2 * np.abs(table.curvature_at(path, s_grid[prof])), 1)``,
+    with NumPy's own ``sigma ** 3`` (its power is SVML, not libm)."""
+    s = s_grid[prof]
+    sigma = np.clip(s / table.length[path][:, None], 0.0, 1.0)
+    return _lateral_accel_kernel(
+        (path, prof),
+        (s_grid, v_grid),
+        (sigma**3).reshape(-1),
+        (table.heading_end, table.p, table.length),
     )
 
 
@@ -267,20 +341,91 @@ def raw_to_frame(raw: RawTrajectories) -> pd.DataFrame:
     s (arc length driven) [m], path_id (the end node).
     """
     n, m = raw.x.shape
+    if raw.course is None:
+        raise ValueError("raw_to_frame needs the course (read with with_course=True)")
+
+    def col(a: np.ndarray) -> np.ndarray:
+        return a.astype(np.float32, copy=False).ravel()  # no copy of float32 states
+
+    # copy=False: each column its own block; pandas would otherwise stack the seven float
+    # columns into one block first (a copy of them all, 2 s for 22M rows).
     return pd.DataFrame(
         {
             "traj_id": np.repeat(np.arange(n, dtype=np.int32), m),
             "step": np.tile(np.arange(m, dtype=np.int16), n),
             "t": np.tile(raw.t.astype(np.float32), n),
-            "x": raw.x.astype(np.float32).ravel(),
-            "y": raw.y.astype(np.float32).ravel(),
-            "heading": raw.heading.astype(np.float32).ravel(),
-            "course": raw.course.astype(np.float32).ravel(),
-            "v": raw.v.astype(np.float32).ravel(),
-            "s": raw.s.astype(np.float32).ravel(),
+            "x": col(raw.x),
+            "y": col(raw.y),
+            "heading": col(raw.heading),
+            "course": col(raw.course),
+            "v": col(raw.v),
+            "s": col(raw.s),
             "path_id": np.repeat(raw.path_id, m),
-        }
+        },
+        copy=False,
     )
+
+
+RAW_DTYPES = {
+    "traj_id": np.int32,
+    "step": np.int16,
+    "t": np.float32,
+    "x": np.float32,
+    "y": np.float32,
+    "heading": np.float32,
+    "course": np.float32,
+    "v": np.float32,
+    "s": np.float32,
+    "path_id": np.int32,
+}
+"""The columns of :func:`raw_to_frame` and their types."""
+
+ROW_GROUP_ROWS = 1024 * 1024
+"""pyarrow's default row group length: the row groups of the table write_parquet writes."""
+
+
+def write_raw_parquet(
+    raw: RawTrajectories, final: str | Path, row_group_rows: int = ROW_GROUP_ROWS
+) -> None:
+    """``write_parquet(raw_to_frame(raw), final)``, a row group at a time: the same bytes
+    (``tests/test_compose.py``), without the frame (its traj_id, step, t and path_id
+    columns alone are 300 MB for the default library; pandas copies the rest).
+
+    Each row group's columns are built from the states (float32 views when ``raw``
+    holds float32) and written by a ``ParquetWriter`` with write_parquet's settings
+    (zstd, no dictionaries) and the schema pandas gives the frame. ``row_group_rows``
+    must be pyarrow's row group length to give write_parquet's bytes.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    n, m = raw.x.shape
+    if n == 0 or raw.course is None:
+        write_parquet(raw_to_frame(raw), final)  # raises for a missing course
+        return
+    schema = pa.Schema.from_pandas(
+        pd.DataFrame({c: np.empty(0, d) for c, d in RAW_DTYPES.items()}), preserve_index=False
+    )
+    states = {
+        c: getattr(raw, c).astype(np.float32, copy=False).reshape(-1)
+        for c in ("x", "y", "heading", "course", "v", "s")
+    }
+    t = raw.t.astype(np.float32)
+    with (
+        atomic_path(final) as tmp,
+        pq.ParquetWriter(tmp, schema, compression="zstd", use_dictionary=False) as writer,
+    ):
+        for a in range(0, n * m, row_group_rows):
+            b = min(a + row_group_rows, n * m)
+            traj, step = np.divmod(np.arange(a, b), m)
+            cols = {
+                "traj_id": traj.astype(np.int32),
+                "step": step.astype(np.int16),
+                "t": t[step],
+                **{c: v[a:b] for c, v in states.items()},
+                "path_id": raw.path_id[traj].astype(np.int32, copy=False),
+            }
+            writer.write_table(pa.Table.from_arrays([cols[c] for c in RAW_DTYPES], schema=schema))
 
 
 def raw_from_frame(df: pd.DataFrame) -> RawTrajectories:
@@ -301,6 +446,64 @@ def raw_from_frame(df: pd.DataFrame) -> RawTrajectories:
         y=grid("y"),
         heading=grid("heading"),
         course=grid("course"),
+        v=grid("v"),
+        s=grid("s"),
+    )
+
+
+def raw_from_parquet(path: str | Path, with_course: bool = True) -> RawTrajectories:
+    """:func:`raw_from_frame` of the table at ``path``, states kept float32 as stored.
+
+    Reads the columns it needs row group by row group with pyarrow into one array per
+    state, without a DataFrame: pandas would hold the 22M rows twice (the Arrow table
+    and its own copy), and float64 would double them again. Consumers that compute with
+    the states (:mod:`taec.skills.library`) read them as float64, so their results are
+    those of :func:`raw_from_frame`'s arrays. ``with_course=False`` leaves ``course``
+    None (the library does not use it). Raises what pyarrow raises for an unreadable
+    file, and ValueError for a table that is not rectangular.
+    """
+    import pyarrow.parquet as pq  # here: only readers of the raw table need it
+
+    states = ["x", "y", "heading", "v", "s"] + (["course"] if with_course else [])
+    f = pq.ParquetFile(path)
+    rows = f.metadata.num_rows
+    schema = f.schema_arrow
+    flat = {c: np.empty(rows, schema.field(c).type.to_pandas_dtype()) for c in states}
+    t0, path_ids, steps = [], [], []
+    a = 0
+    for g in range(f.num_row_groups):
+        part = f.read_row_group(g, columns=["step", "t", "path_id", *states])
+        b = a + part.num_rows
+        for c in states:
+            flat[c][a:b] = part.column(c).to_numpy()
+        step = part.column("step").to_numpy()
+        steps.append(int(step.max()) if step.size else -1)
+        path_ids.append(part.column("path_id").to_numpy())  # strided once m is known
+        if g == 0:
+            t0.append(part.column("t").to_numpy())
+        a = b
+    m = max(steps, default=0) + 1
+    n = rows // m
+    if n * m != rows:
+        raise ValueError("raw trajectories table is not rectangular (missing steps?)")
+    if m > (t0[0].size if t0 else 0):  # a trajectory longer than the first row group
+        t0 = [f.read(columns=["t"]).column("t").to_numpy()]
+
+    def grid(col: str) -> np.ndarray:
+        return flat[col].reshape(n, m)
+
+    starts = np.cumsum([0] + [p.size for p in path_ids])
+    return RawTrajectories(
+        t=t0[0][:m].astype(np.float64) if t0 else np.zeros(m),
+        path_id=np.concatenate(
+            [p[(-int(s0)) % m :: m] for p, s0 in zip(path_ids, starts[:-1], strict=True)]
+            or [np.zeros(0, np.int32)]
+        ),
+        profile_id=np.full(n, -1, dtype=np.int32),
+        x=grid("x"),
+        y=grid("y"),
+        heading=grid("heading"),
+        course=grid("course") if with_course else None,
         v=grid("v"),
         s=grid("s"),
     )

@@ -26,12 +26,14 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
+import numba
 import numpy as np
 from tqdm import tqdm
 
 from taec.kinematics import Bicycle, rollout_np
 from taec.params import DiversityParams, VehicleParams
 from taec.skills.library import Skills
+from taec.skills.library_kernels import wrap_angle
 
 if TYPE_CHECKING:  # torch (via the VAE) is imported where the decoder is sampled: the
     # library stage uses only the numpy parts, and importing torch costs it 2-4 s
@@ -188,13 +190,13 @@ def reference_set(
     speed_ok = (v_end >= vehicle.speed_min_mps - _EPS) & (v_end <= vehicle.speed_max_mps + _EPS)
     rate = (d1 - d0) / (horizon * dt)  # [rad/s]
     t = np.arange(horizon + 1) * dt  # (T + 1,)
-    steer = d0[:, None] + rate[:, None] * t  # (n, T + 1)
-    v = v0 + acc[:, None] * t
-    a_lat = lateral_accel(v, steer, rate[:, None], vehicle, curvature)
-    lat_ok = np.max(np.abs(a_lat), axis=1) <= vehicle.lat_accel_max_mps2 + _EPS
+    lat_ok = _max_abs_lateral_accel(d0, rate, acc, n_accel, v0, t, vehicle, curvature) <= (
+        vehicle.lat_accel_max_mps2 + _EPS
+    )
     keep = speed_ok & lat_ok
+    steer = d0[keep, None] + rate[keep, None] * t  # (kept, T + 1)
     controls = np.stack(
-        [np.broadcast_to(acc[keep, None], (int(keep.sum()), horizon)), steer[keep, :horizon]],
+        [np.broadcast_to(acc[keep, None], (int(keep.sum()), horizon)), steer[:, :horizon]],
         axis=-1,
     )
     state0 = np.zeros((controls.shape[0], 4))
@@ -212,6 +214,66 @@ def reference_set(
             "lateral_accel": int((speed_ok & ~lat_ok).sum()),
         },
     )
+
+
+def _max_abs_lateral_accel(
+    d0: np.ndarray,
+    rate: np.ndarray,
+    acc: np.ndarray,
+    n_accel: int,
+    v0: float,
+    t: np.ndarray,
+    vehicle: VehicleParams,
+    curvature: Curvature,
+) -> np.ndarray:
+    """``np.max(np.abs(lateral_accel(v, steer, rate, ...)), axis=1)`` [m/s^2] of every
+    candidate ``(n,)`` of :func:`reference_set`, with steer = d0 + rate t and
+    v = v0 + acc t at ``t (T + 1,)`` [s]: the same floats, without its ``(n, T + 1)``
+    temporaries (twelve of them: 25 MB each at T = 20).
+
+    Candidates come in blocks of ``n_accel`` sharing d0 and rate (the grid order), so
+    NumPy computes tan, arctan and sin (SVML) once per block and step, and a kernel
+    the rest per candidate, in :func:`lateral_accel`'s order of operations.
+    """
+    if curvature not in ("course", "yaw"):
+        raise ValueError(f"curvature must be 'course' or 'yaw', got {curvature!r}")
+    r = vehicle.cg_to_rear_m / vehicle.length_m
+    steer = d0[::n_accel, None] + rate[::n_accel, None] * t  # (blocks, T + 1)
+    tan_d = np.tan(steer)
+    sin_beta = np.sin(np.arctan(r * tan_d))
+    if curvature == "course":
+        dbeta = r * (1.0 + tan_d**2) / (1.0 + (r * tan_d) ** 2) * rate[::n_accel, None]
+    else:
+        dbeta = np.zeros_like(steer)
+    v = v0 + acc[:n_accel, None] * t  # (n_accel, T + 1)
+    return _lateral_accel_max_kernel(
+        sin_beta, dbeta, v, vehicle.cg_to_rear_m, curvature == "course"
+    )
+
+
+@numba.njit(cache=True)
+def _lateral_accel_max_kernel(
+    sin_beta: np.ndarray, dbeta: np.ndarray, v: np.ndarray, cg_to_rear_m: float, course: bool
+) -> np.ndarray:
+    """Max over t of |v^2 sin(beta) / l_r (+ v d beta/dt)| for every (block, accel) pair,
+    ``(blocks * n_accel,)`` in that order, from per-block ``(blocks, T + 1)`` and
+    per-accel ``(n_accel, T + 1)`` terms; NaN propagates as in ``np.max``."""
+    blocks, m = sin_beta.shape
+    n_accel = v.shape[0]
+    out = np.empty(blocks * n_accel)
+    for u in range(blocks):
+        for a in range(n_accel):
+            mx = 0.0
+            for c in range(m):
+                va = v[a, c]
+                lat = va * va * sin_beta[u, c] / cg_to_rear_m
+                if course:
+                    lat = lat + va * dbeta[u, c]
+                lat = abs(lat)
+                if c == 0 or (mx == mx and (lat > mx or lat != lat)):
+                    mx = lat
+            out[u * n_accel + a] = mx
+    return out
 
 
 def reference_manoeuvres(
@@ -348,6 +410,47 @@ def max_lateral_accel(
     return np.max(np.abs(a_lat), axis=1)
 
 
+@numba.njit(cache=True)
+def _covered_kernel(targets, cells, points, offsets, span, n_h, tol, covered):  # type: ignore[no-untyped-def]
+    """Mark in ``covered (N,)`` each target ``(N, 4)`` with a point within ``tol``
+    (squared xy distance [m^2], heading [rad], speed [m/s], all inclusive) among those
+    in its neighbour cells: ``cells (N, 4)`` are the targets' cells, ``offsets (k, 4)``
+    the neighbours (heading modulo ``n_h``), ``points`` the packed cell keys ``(M,)``
+    sorted and the points ``(M, 4)`` in that order. The checks are NumPy's expressions
+    of :func:`covered_mask`, one pair at a time; a target stops at its first hit."""
+    keys, pts = points
+    s1, s2, s3 = span[1], span[2], span[3]
+    for i in range(targets.shape[0]):
+        t0, t1, t2, t3 = targets[i, 0], targets[i, 1], targets[i, 2], targets[i, 3]
+        for o in range(offsets.shape[0]):
+            c0 = cells[i, 0] + offsets[o, 0]
+            c1 = cells[i, 1] + offsets[o, 1]
+            c2 = (cells[i, 2] + offsets[o, 2]) % n_h
+            c3 = cells[i, 3] + offsets[o, 3]
+            k = (((c0 + 1) * s1 + (c1 + 1)) * s2 + c2) * s3 + (c3 + 1)
+            lo, hi = 0, keys.size  # np.searchsorted(keys, k, side="left")
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if keys[mid] < k:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            j = lo
+            while j < keys.size and keys[j] == k:
+                dx = pts[j, 0] - t0
+                dy = pts[j, 1] - t1
+                if (
+                    dx * dx + dy * dy <= tol[0]
+                    and abs(wrap_angle(pts[j, 2] - t2)) <= tol[1]
+                    and abs(pts[j, 3] - t3) <= tol[2]
+                ):
+                    covered[i] = True
+                    break
+                j += 1
+            if covered[i]:
+                break
+
+
 def covered_mask(
     targets: np.ndarray,
     points: np.ndarray,
@@ -366,14 +469,15 @@ def covered_mask(
     2 pi / floor(2 pi / tol) >= tol in heading (whole cells around the circle, so
     heading neighbours wrap). Any covering point lies in one of the 3^4 cells around
     the target's own; each neighbour cell is looked up by binary search in the sorted
-    cell keys, only for targets not yet covered, and candidate pairs are checked
-    exactly in rounds of at most ``max_pairs``, each target stopping at its first hit.
+    cell keys, a target at a time in a compiled loop (:func:`_covered_kernel`) that
+    stops at its first covering point.
 
     Args:
         targets: ``(N, 4)`` states.
         points: ``(M, 4)`` states.
         tol_xy_m, tol_heading_rad, tol_v_mps: tolerances, each > 0.
-        max_pairs: candidate pairs per round (bounds memory).
+        max_pairs: unused: it bounded the memory of the vectorised search this loop
+            replaced (kept for callers).
     """
     targets = np.asarray(targets, dtype=np.float64).reshape(-1, 4)
     points = np.asarray(points, dtype=np.float64).reshape(-1, 4)
@@ -411,47 +515,18 @@ def covered_mask(
     sorted_pts = points[order]
 
     hs = sorted({(k % n_h) for k in (0, -1, 1)}, key=lambda k: (k != 0, k))
-    offsets = [
-        (dx, dy, dh, dv) for dx in (0, -1, 1) for dy in (0, -1, 1) for dh in hs for dv in (0, -1, 1)
-    ]  # the target's own cell first: most covered targets stop there
-    for dx, dy, dh, dv in offsets:
-        todo = np.flatnonzero(~covered)
-        if todo.size == 0:
-            break
-        c = ct[todo].copy()
-        c[:, 0] += dx
-        c[:, 1] += dy
-        c[:, 2] = (c[:, 2] + dh) % n_h
-        c[:, 3] += dv
-        k = pack(c)
-        first = np.searchsorted(keys, k, side="left")
-        count = np.searchsorted(keys, k, side="right") - first
-        has = count > 0
-        todo, first, count = todo[has], first[has], count[has]
-        # Rounds over each target's candidates, a block of them a target at a time, so
-        # that a target stops at its first covering point: a short horizon's end states
-        # crowd into few cells (T = 1: thousands of points a cell), where checking every
-        # pair took 10 min a VAE. A block is as large as max_pairs allows for the targets
-        # still open (one candidate at least).
-        done = np.zeros(todo.size, dtype=np.int64)  # candidates checked per target
-        while todo.size:
-            block = max(1, max_pairs // todo.size)
-            take = np.minimum(count - done, block)
-            rep = np.repeat(np.arange(todo.size), take)
-            within = np.arange(rep.size) - np.repeat(np.cumsum(take) - take, take)
-            p = sorted_pts[first[rep] + done[rep] + within]
-            t = targets[todo[rep]]
-            ok = (
-                ((p[:, 0] - t[:, 0]) ** 2 + (p[:, 1] - t[:, 1]) ** 2 <= tol_xy_m**2)
-                & (np.abs(_wrap(p[:, 2] - t[:, 2])) <= tol_heading_rad)
-                & (np.abs(p[:, 3] - t[:, 3]) <= tol_v_mps)
-            )
-            hit = np.zeros(todo.size, dtype=bool)
-            hit[rep[ok]] = True
-            covered[todo[hit]] = True
-            done += take
-            open_ = ~hit & (done < count)
-            todo, first, count, done = todo[open_], first[open_], count[open_], done[open_]
+    offsets = np.array(
+        [
+            (dx, dy, dh, dv)
+            for dx in (0, -1, 1)
+            for dy in (0, -1, 1)
+            for dh in hs
+            for dv in (0, -1, 1)
+        ],
+        dtype=np.int64,
+    )  # the target's own cell first: most covered targets stop there
+    tol = np.array([tol_xy_m**2, tol_heading_rad, tol_v_mps], dtype=np.float64)
+    _covered_kernel(targets, ct, (keys, sorted_pts), offsets, span, n_h, tol, covered)
     return covered
 
 

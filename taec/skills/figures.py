@@ -10,6 +10,8 @@ from matplotlib.collections import LineCollection
 from matplotlib.colors import LogNorm
 
 from taec.figures import plt, save_figure, subsample
+from taec.skills.library import WindowOccupancy
+from taec.skills.library_kernels import histogram2d
 
 __all__ = [
     "plot_path_fan",
@@ -22,10 +24,12 @@ __all__ = [
 def _lines(
     ax: plt.Axes, xs: np.ndarray, ys: np.ndarray, colour: np.ndarray, vmax: float
 ) -> LineCollection:
+    """Evenly spaced rows (:func:`subsample`) of ``xs``, ``ys`` ``(n, k)`` as lines coloured by
+    ``colour (n,)``; float32 rows (raw states as stored) are drawn as float64."""
     idx = subsample(xs.shape[0])
-    segs = np.stack([xs[idx], ys[idx]], axis=-1)
+    segs = np.stack([xs[idx], ys[idx]], axis=-1).astype(np.float64, copy=False)
     lc = LineCollection(list(segs), cmap="viridis", linewidths=0.4, alpha=0.5)
-    lc.set_array(colour[idx])
+    lc.set_array(colour[idx].astype(np.float64, copy=False))
     lc.set_clim(0.0, vmax)
     ax.add_collection(lc)
     ax.autoscale()
@@ -90,34 +94,32 @@ def plot_speed_fan(
 
 
 def plot_endpoint_occupancy(
-    before: np.ndarray,
+    before: WindowOccupancy,
     after: np.ndarray,
-    cell_xy: tuple[float, float],
     horizon: int,
     final: str | Path,
 ) -> None:
     """Fig. 3c: grid occupancy of skill end points (x_T, y_T), before and after filtering.
 
     Args:
-        before, after: ``(n, 2)`` end points [m] of all windows and of kept skills.
-        cell_xy: histogram cell (x, y) [m]; the lookup table's own x and y cells.
+        before: the occupancy of all windows (:func:`taec.skills.library.build_library`),
+            on the lookup table's own x and y cells.
+        after: ``(k, 2)`` end points [m] of the kept skills, counted on the same cells.
     """
     fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharex=True, sharey=True)
-    lo = before.min(axis=0)
-    hi = before.max(axis=0)
-    bx = np.arange(lo[0], hi[0] + cell_xy[0], cell_xy[0])
-    by = np.arange(lo[1], hi[1] + cell_xy[1], cell_xy[1])
-    if len(bx) < 2 or len(by) < 2:
-        bx, by = np.linspace(lo[0], hi[0] + 1e-6, 30), np.linspace(lo[1], hi[1] + 1e-6, 30)
-    for ax, pts, title in zip(
+    bx, by = before.edges_x, before.edges_y
+    x, y = (np.ascontiguousarray(after[:, j], dtype=np.float64) for j in (0, 1))
+    kept = histogram2d(x, y, bx, by)  # np.histogram2d(x, y, bins=(bx, by))[0]
+    for ax, counts, title in zip(
         axes,
-        (before, after),
-        (f"all windows ({len(before)})", f"kept skills ({len(after)})"),
+        (before.counts, kept),
+        (f"all windows ({before.windows})", f"kept skills ({len(after)})"),
         strict=True,
     ):
-        h, _, _, im = ax.hist2d(
-            pts[:, 0], pts[:, 1], bins=(bx, by), cmap="magma", cmin=1, norm=LogNorm()
-        )
+        # what ax.hist2d(x, y, bins=(bx, by), cmin=1, ...) draws, from the counts
+        h = counts.copy()
+        h[h < 1] = None
+        im = ax.pcolormesh(bx, by, h.T, cmap="magma", norm=LogNorm())
         ax.set_title(f"T = {horizon} end points, {title}")
         ax.set_xlabel("x_T [m]")
         ax.set_ylabel("y_T [m]")

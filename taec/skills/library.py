@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from taec.params import LibraryBins
+from taec.skills import library_kernels as kernels
 from taec.skills.compose import RawTrajectories
 
 __all__ = [
@@ -26,6 +27,8 @@ __all__ = [
     "terminal_features",
     "bin_sizes",
     "filter_one_per_key",
+    "WindowOccupancy",
+    "occupancy_edges",
     "build_library",
     "skills_to_frame",
     "skills_from_frame",
@@ -84,11 +87,6 @@ def windows_per_trajectory(n_steps: int, horizon: int) -> int:
     return (n_steps - horizon) // stride_for(horizon) + 1
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    """Wrap angles to (-pi, pi]."""
-    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
-
-
 def _window_starts(n_steps: int, horizon: int) -> np.ndarray:
     """Window start steps ``(w,)`` of one raw trajectory of ``n_steps`` steps."""
     return np.arange(0, n_steps - horizon + 1, stride_for(horizon))
@@ -113,51 +111,40 @@ def slice_windows(raw: RawTrajectories, horizon: int, select: np.ndarray | None 
         select = np.arange(raw.n * starts.size)
     traj, start = np.divmod(np.asarray(select, dtype=np.int64), starts.size)
     start = starts[start]
-    rows, cols = traj[:, None], start[:, None] + np.arange(horizon + 1)[None, :]
-
-    def cut(a: np.ndarray) -> np.ndarray:
-        return a[rows, cols]  # (n_windows, T + 1)
-
-    x, y, h, v, s = (cut(a) for a in (raw.x, raw.y, raw.heading, raw.v, raw.s))
-    x0, y0, h0, s0 = x[:, :1], y[:, :1], h[:, :1], s[:, :1]
-    c, sn = np.cos(h0), np.sin(h0)
-    dx, dy = x - x0, y - y0
+    # x = c dx + s dy, y = -s dx + c dy, heading = wrap(h - h0), v, s - s0, with c, s the
+    # cos and sin of h0, in float64 (float32 raw states are read as float64)
+    out = tuple(np.empty((traj.size, horizon + 1)) for _ in range(5))
+    kernels.slice_into(_states(raw), traj, start, out)
     return Skills(
-        x=c * dx + sn * dy,
-        y=-sn * dx + c * dy,
-        heading=_wrap(h - h0),
-        v=v,
-        s=s - s0,
+        x=out[0],
+        y=out[1],
+        heading=out[2],
+        v=out[3],
+        s=out[4],
         source_traj=traj.astype(np.int32),
         source_step=start.astype(np.int16),
         dt_s=float(raw.t[1] - raw.t[0]),
     )
 
 
+def _states(raw: RawTrajectories) -> tuple[np.ndarray, ...]:
+    """The raw x, y, heading, v, s as the kernels take them: C-contiguous, as stored."""
+    return tuple(np.ascontiguousarray(a) for a in (raw.x, raw.y, raw.heading, raw.v, raw.s))
+
+
 def window_features(raw: RawTrajectories, horizon: int) -> np.ndarray:
     """The 5-D key features ``(n_raw * w, 5)`` of every window, in the order of
     :func:`slice_windows`, computed from each window's first and last states only
     (the same arithmetic as slicing, so the same floats, without the T - 1 steps
-    between: at T = 1 there are 14.7M windows)."""
-    n_steps = raw.x.shape[1] - 1
-    stride = stride_for(horizon)
-    first = slice(0, n_steps - horizon + 1, stride)  # the starts of _window_starts
-    last = slice(horizon, n_steps + 1, stride)
+    between). Raw states may be float32 (as stored) or float64.
 
-    # On the (n_raw, w) views, each result is written once into its row of a (5, n)
-    # array (no reshape copies: memory traffic dominates at T = 1's 14.7M windows).
+    Returns a transposed view of a ``(5, n)`` array: each feature is contiguous.
+    """
+    n_steps = raw.x.shape[1] - 1
     n = raw.n * _window_starts(n_steps, horizon).size
     out = np.empty((5, n))
-    col = [o.reshape(raw.n, -1) for o in out]
-    h0 = raw.heading[:, first]
-    c, sn = np.cos(h0), np.sin(h0)
-    dx = raw.x[:, last] - raw.x[:, first]
-    dy = raw.y[:, last] - raw.y[:, first]
-    np.add(c * dx, sn * dy, out=col[0])
-    np.subtract(c * dy, sn * dx, out=col[1])
-    col[2][...] = _wrap(raw.heading[:, last] - h0)
-    col[3][...] = raw.v[:, last]
-    np.subtract(raw.s[:, last], raw.s[:, first], out=col[4])
+    if n:
+        kernels.window_features_into(_states(raw), horizon, stride_for(horizon), out)
     return out.T
 
 
@@ -194,121 +181,133 @@ def filter_one_per_key(features: np.ndarray, cell: np.ndarray) -> tuple[np.ndarr
     (distance = ||(f - mean) / cell||, rounded to 1e-9). Ties (a two-member cell is
     always one) go to the lexicographically smallest feature vector, then to the lowest
     index, so the choice does not depend on the order of the input. Filtering the kept
-    set again keeps all of it.
+    set again keeps all of it. Features must be finite.
+
+    Two passes of compiled kernels (:mod:`taec.skills.library_kernels`: keys hashed, not
+    sorted), with NumPy's floats: the means are each key's sums in input order, as
+    ``np.bincount`` adds them, and the distances those of ``np.sum`` and ``np.round``.
 
     Args:
-        features: ``(n, 5)`` terminal features.
+        features: ``(n, 5)`` terminal features (:data:`FEATURES`).
         cell: ``(5,)`` cell sizes.
 
     Returns:
         ``(kept, stats)``: sorted indices into ``features`` and occupancy statistics.
     """
-    n = features.shape[0]
+    n, d = features.shape
+    if d != len(FEATURES):
+        raise ValueError(f"filter_one_per_key takes {len(FEATURES)} features, got {d}")
     if n == 0:
         return np.zeros(0, dtype=np.int64), {"keys": 0}
-    keys = np.floor(features / cell).astype(np.int64)
-    inverse, counts, by_key = _group(keys)
-    n_keys = counts.size
-    sums = np.stack(
-        [np.bincount(inverse, features[:, j], n_keys) for j in range(features.shape[1])], 1
-    )
-    means = sums / counts[:, None]
-    dist = np.sum(((features - means[inverse]) / cell) ** 2, axis=1)
-    dist = np.round(dist, 9)
-    # The member nearest its key's mean; ties to the smallest features, then index. The
-    # one full lexsort this rule needs (8 keys) took 22 s on the 14.7M windows at T = 1,
-    # so only the tied minimum-distance members of each key are sorted in full.
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    d_sorted = dist[by_key]
-    nearest = d_sorted == np.repeat(np.minimum.reduceat(d_sorted, first), counts)
-    cand = by_key[nearest]  # grouped by key
-    cand_key = inverse[cand]
-    tied = np.bincount(cand_key, minlength=n_keys) > 1
-    single = cand[~tied[cand_key]]
-    multi = cand[tied[cand_key]]
-    order = np.lexsort((multi, *features[multi].T[::-1], inverse[multi]))
-    multi = multi[order]
-    head = np.ones(multi.size, dtype=bool)
-    head[1:] = inverse[multi][1:] != inverse[multi][:-1]
-    kept = np.sort(np.concatenate([single, multi[head]]))
-    stats = {
-        "keys": int(n_keys),
+    cols = np.ascontiguousarray(np.asarray(features, dtype=np.float64).T)  # (5, n)
+    cell5 = _cell_tuple(cell)
+    slots, keys, counts, sums = kernels.group_rows(cols, cell5)
+    best = kernels.nearest_rows(cols, (slots, keys), sums / counts[:, None], cell5)
+    return np.sort(best), _occupancy_stats(counts)
+
+
+def _cell_tuple(cell: np.ndarray) -> tuple[float, ...]:
+    """The 5 cell sizes as the kernels take them: a tuple of floats."""
+    return tuple(float(c) for c in np.asarray(cell, dtype=np.float64))
+
+
+def _occupancy_stats(counts: np.ndarray) -> dict[str, Any]:
+    """Statistics of the members per key ``(g,)`` (g >= 1), as ``metrics["occupancy"]``."""
+    return {
+        "keys": int(counts.size),
         "members_per_key_mean": float(counts.mean()),
         "members_per_key_median": float(np.median(counts)),
         "members_per_key_p90": float(np.percentile(counts, 90)),
         "members_per_key_max": int(counts.max()),
         "singleton_keys": int((counts == 1).sum()),
     }
-    return kept, stats
 
 
-def _group(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Group rows of integer ``keys`` ``(n, d)``.
+def occupancy_edges(
+    lo: np.ndarray, hi: np.ndarray, cell_xy: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Histogram edges (x, y) [m] over end points from ``lo`` to ``hi`` ``(2,)``: the
+    lookup table's own cells from lo, or 29 even bins when that gives a single edge."""
+    bx = np.arange(lo[0], hi[0] + cell_xy[0], cell_xy[0])
+    by = np.arange(lo[1], hi[1] + cell_xy[1], cell_xy[1])
+    if len(bx) < 2 or len(by) < 2:
+        bx, by = np.linspace(lo[0], hi[0] + 1e-6, 30), np.linspace(lo[1], hi[1] + 1e-6, 30)
+    return bx, by
 
-    Returns ``(group index (n,), counts (g,), order (n,))``: groups are numbered in
-    lexicographic key order, and ``order`` lists the rows group by group. Rows are
-    packed into one int64 by mixed radix when the key space fits (one 1-D argsort
-    instead of ``np.unique(axis=0)``).
-    """
-    lo = keys.min(axis=0)
-    span = keys.max(axis=0) - lo + 1
-    if float(np.prod(span.astype(np.float64))) < 2.0**62:
-        packed = np.zeros(keys.shape[0], dtype=np.int64)
-        for j in range(keys.shape[1]):
-            packed = packed * span[j] + (keys[:, j] - lo[j])
-        order = np.argsort(packed)  # any order within a key: the filter does not use it
-        sp = packed[order]
-        new = np.ones(sp.size, dtype=bool)
-        new[1:] = sp[1:] != sp[:-1]
-        inverse = np.empty(sp.size, dtype=np.int64)
-        inverse[order] = np.cumsum(new) - 1
-        counts = np.diff(np.append(np.flatnonzero(new), sp.size))
-        return inverse, counts, order
-    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.ravel()
-    return inverse, counts, np.argsort(inverse, kind="stable")
+
+@dataclass(frozen=True)
+class WindowOccupancy:
+    """Where every window of a library ends: counts of end points (x_T, y_T) on the
+    lookup table's x-y cells (Fig. 3c, before filtering)."""
+
+    edges_x: np.ndarray  # (a + 1,) [m]
+    edges_y: np.ndarray  # (b + 1,) [m]
+    counts: np.ndarray  # (a, b) float64, np.histogram2d's
+    windows: int  # windows counted
 
 
 def _straight_fraction(feat: np.ndarray, cell: np.ndarray) -> float:
     """Share of skills that end within one cell of straight ahead (|y|, |heading|)."""
     if feat.shape[0] == 0:
         return 0.0
-    return float(np.mean((np.abs(feat[:, 1]) < cell[1]) & (np.abs(feat[:, 2]) < cell[2])))
+    y, heading = (np.ascontiguousarray(feat[:, j], dtype=np.float64) for j in (1, 2))
+    # the float of np.mean of the mask: its count (exact in float64) over n
+    return kernels.count_straight(y, heading, float(cell[1]), float(cell[2])) / feat.shape[0]
 
 
 def build_library(
     raw: RawTrajectories, horizon: int, bins: LibraryBins
-) -> tuple[np.ndarray, Skills, dict[str, Any]]:
+) -> tuple[WindowOccupancy, Skills, dict[str, Any]]:
     """Slice, frame and filter.
 
+    Two passes over every window (:mod:`taec.skills.library_kernels`), its features
+    computed in each: keys, their sums and the end-point range, then each key's nearest
+    window and the end-point occupancy. The same choice as
+    ``filter_one_per_key(window_features(raw, horizon), cell)``, without storing the
+    features (0.9 GB at T = 1).
+
     Returns:
-        ``(features, kept_skills, metrics)``: the 5-D key features ``(n_windows, 5)`` of
-        every window (:func:`window_features`), the skills kept, and the metrics.
+        ``(occupancy, kept_skills, metrics)``: where every window ends (Fig. 3c), the
+        skills kept, and the metrics.
     """
-    feat = window_features(raw, horizon)
     cell = bin_sizes(bins, horizon, float(raw.t[1] - raw.t[0]))
-    kept_idx, occupancy = filter_one_per_key(feat, cell)
-    kept = slice_windows(raw, horizon, kept_idx)
-    kfeat = feat[kept_idx]
     n_steps = raw.x.shape[1] - 1
+    n = raw.n * windows_per_trajectory(n_steps, horizon)
+    if n:
+        stride = stride_for(horizon)
+        states = _states(raw)
+        cell5 = _cell_tuple(cell)
+        slots, keys, counts, sums, lo, hi, straight = kernels.group_windows(
+            states, horizon, stride, cell5
+        )
+        edges = occupancy_edges(lo, hi, (float(cell[0]), float(cell[1])))
+        best, hist = kernels.nearest_windows(
+            states, horizon, stride, (slots, keys), sums / counts[:, None], cell5, edges
+        )
+        kept_idx, occupancy = np.sort(best), _occupancy_stats(counts)
+    else:
+        edges, hist, straight = (np.zeros(2), np.zeros(2)), np.zeros((1, 1)), 0
+        kept_idx, occupancy = np.zeros(0, dtype=np.int64), {"keys": 0}
+    kept = slice_windows(raw, horizon, kept_idx)
+    kfeat = terminal_features(kept)  # the kept windows' features: the same arithmetic
     metrics: dict[str, Any] = {
         "horizon": horizon,
         "stride": stride_for(horizon),
         "raw_trajectories": raw.n,
         "windows_per_trajectory": windows_per_trajectory(n_steps, horizon),
-        "sliced": int(feat.shape[0]),
+        "sliced": n,
         "kept": kept.n,
-        "kept_fraction": kept.n / max(feat.shape[0], 1),
+        "kept_fraction": kept.n / max(n, 1),
         "occupancy": occupancy,
         "cell": dict(zip(FEATURES, map(float, cell), strict=True)),
-        "straight_fraction_sliced": _straight_fraction(feat, cell),
+        "straight_fraction_sliced": straight / n if n else 0.0,
         "straight_fraction_kept": _straight_fraction(kfeat, cell),
         "terminal_range": {
             f: [float(kfeat[:, i].min()), float(kfeat[:, i].max())] if kept.n else None
             for i, f in enumerate(FEATURES)
         },
     }
-    return feat, kept, metrics
+    return WindowOccupancy(edges[0], edges[1], hist, n), kept, metrics
 
 
 SKILL_COLUMNS = ("skill_id", "step", "t", "x", "y", "heading", "v", "s")
