@@ -102,6 +102,7 @@ PIPELINE_FILES = (
     ".dvc/config",
     ".dvc/.gitignore",
     ".dvc/plots",
+    ".dvcignore",  # caches under __pycache__ are not code (numba writes them mid-run)
 )
 """What a scratch copy of the pipeline needs (relative to a checkout)."""
 
